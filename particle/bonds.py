@@ -1,0 +1,163 @@
+"""Bonds: neighbour pairs within the influence radius, weights, n0 and the 2d/n0 factors.
+
+Every physics choice of the interaction (beta, weight function, boundary treatment, PM vs DEM,
+symmetry planes) is resolved here into arrays, once.
+
+A bond b joins particle i to particle j, or to the mirror image of j across symmetry planes;
+the image's dofs are s * U[j] with s = (sx, sy, sr) (x-plane: (-1, 1, -1); y-plane: (1, -1, -1)).
+Forces act on i scaled by ki = c_i w and on j scaled by kj = c_j w, with c = 2d/n0 (eq. 3, 4);
+for image bonds kj = 0 (the image's own half model holds the mirrored bond).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .lattice import Particles
+from .scene import Scene
+from .weights import WEIGHTS, influence_radius
+
+DIM = 2
+
+
+@dataclass(frozen=True)
+class Bonds:
+    """Structure of arrays over bonds (see module docstring); `n0` and `c` are per particle."""
+    i: np.ndarray
+    j: np.ndarray
+    ex: np.ndarray
+    ey: np.ndarray
+    r0: np.ndarray
+    sx: np.ndarray
+    sy: np.ndarray
+    sr: np.ndarray
+    w: np.ndarray
+    ki: np.ndarray
+    kj: np.ndarray
+    image: np.ndarray
+    n0: np.ndarray
+    c: np.ndarray
+    n0_interior: float
+    radius: float
+
+    @property
+    def n(self) -> int:
+        return len(self.i)
+
+    def take(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k)[idx] for k in ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "ki", "kj")}
+
+
+def images(scene: Scene, p: Particles) -> list[tuple[np.ndarray, np.ndarray, tuple[float, float, float]]]:
+    """Mirror images of the particles for every non-empty set of symmetry planes.
+
+    Returns (positions, lattice indices, dof signs) per image set; positions index like `p.x`.
+    """
+    planes = list(scene.symmetry.values())
+    out = []
+    for r in range(1, len(planes) + 1):
+        for combo in combinations(planes, r):
+            x, ij, s = p.x.copy(), p.ij.copy(), np.ones(3)
+            for pl in combo:
+                k = 0 if pl.axis == "x" else 1
+                x[:, k] = 2.0 * pl.at - x[:, k]
+                q = round((pl.at - p.origin[k]) / p.spacing)
+                ij[:, k] = 2 * q - 1 - ij[:, k]
+                s *= (-1.0, 1.0, -1.0) if pl.axis == "x" else (1.0, -1.0, -1.0)
+            out.append((x, ij, tuple(s)))
+    return out
+
+
+def _pairs(tree_a: cKDTree, tree_b: cKDTree, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    m = tree_a.sparse_distance_matrix(tree_b, radius, output_type="ndarray")
+    return m["i"].astype(np.int64), m["j"].astype(np.int64)
+
+
+def _stencil(D: float, radius: float, weight, cr: float, ar: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice offsets (excluding 0) with non-zero weight, and their weights."""
+    n = int(np.ceil(radius / D)) + 1
+    di, dj = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
+    off = np.column_stack([di.ravel(), dj.ravel()])
+    off = off[np.any(off != 0, axis=1)]
+    r = np.hypot(off[:, 0], off[:, 1]) * D
+    w = weight(r, cr, ar)
+    keep = (r <= radius) & (w > 0)
+    return off[keep], w[keep]
+
+
+def _site_keys(ij: np.ndarray) -> np.ndarray:
+    return (ij[:, 0].astype(np.int64) + (1 << 30)) * (1 << 31) + (ij[:, 1].astype(np.int64) + (1 << 30))
+
+
+def build_bonds(scene: Scene, p: Particles) -> Bonds:
+    """Pairs within Ar (PM) or in contact (DEM), weights by eq. 1, n0 by eq. 4 and the treatment."""
+    sol = scene.solver
+    D = p.spacing
+    cr = D                                            # Cr = r_i + r_j for equal particles
+    dem = sol.method == "dem"
+    weight = WEIGHTS[sol.weight]
+    ar = cr if dem else influence_radius(sol.beta, cr, sol.radius_factor)
+    radius = ar * (1.0 + 1e-9)
+    tree = cKDTree(p.x)
+    ia, ja = _pairs(tree, tree, radius)
+    keep = ia < ja
+    parts = [(ia[keep], ja[keep], p.x, (1.0, 1.0, 1.0), False)]
+    image_sets = images(scene, p)
+    for xi, _, s in image_sets:
+        ib, jb = _pairs(tree, cKDTree(xi), radius)
+        parts.append((ib, jb, xi, s, True))
+    cols = {k: [] for k in ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "w", "image")}
+    for i, j, xj, s, is_image in parts:
+        d = xj[j] - p.x[i]
+        r = np.hypot(d[:, 0], d[:, 1])
+        w = np.ones_like(r) if dem else weight(r, cr, ar)
+        k = w > 0
+        i, j, d, r, w = i[k], j[k], d[k], r[k], w[k]
+        cols["i"].append(i)
+        cols["j"].append(j)
+        cols["ex"].append(d[:, 0] / r)
+        cols["ey"].append(d[:, 1] / r)
+        cols["r0"].append(r)
+        for name, v in zip(("sx", "sy", "sr"), s):
+            cols[name].append(np.full(len(i), v))
+        cols["w"].append(w)
+        cols["image"].append(np.full(len(i), is_image))
+    a = {k: np.concatenate(v) for k, v in cols.items()}
+    order = np.lexsort((a["j"], a["i"]))
+    a = {k: v[order] for k, v in a.items()}
+    a["i"] = a["i"].astype(np.int32)
+    a["j"] = a["j"].astype(np.int32)
+
+    off, w_off = _stencil(D, radius, (lambda r, c, A: np.ones_like(r)) if dem else weight, cr, ar)
+    n0_interior = float(w_off.sum())
+    n0_real = (np.bincount(a["i"], a["w"], p.n)
+               + np.bincount(a["j"][~a["image"]], a["w"][~a["image"]], p.n))
+    if dem:
+        n0, c = n0_real, np.ones(p.n)
+    else:
+        if sol.boundary == "none":
+            n0 = n0_real
+        elif sol.boundary == "interior_n0":
+            n0 = np.full(p.n, n0_interior)
+        else:
+            n0 = n0_real + _ghost_weight(p, image_sets, off, w_off)
+        c = 2.0 * DIM / n0
+    ki = c[a["i"]] * a["w"]
+    kj = np.where(a["image"], 0.0, c[a["j"]] * a["w"])
+    return Bonds(**a, ki=ki, kj=kj, n0=n0, c=c, n0_interior=n0_interior, radius=ar)
+
+
+def _ghost_weight(p: Particles, image_sets, off: np.ndarray, w_off: np.ndarray) -> np.ndarray:
+    """Sum of the weights of virtual particles: lattice sites within Ar holding no real or image particle."""
+    occupied = np.concatenate([_site_keys(p.ij)] + [_site_keys(ij) for _, ij, _ in image_sets])
+    occupied = np.unique(occupied)
+    ghost = np.zeros(p.n)
+    for (di, dj), w in zip(off, w_off):
+        keys = _site_keys(p.ij + np.array([di, dj]))
+        pos = np.searchsorted(occupied, keys)
+        found = (pos < len(occupied)) & (occupied[np.minimum(pos, len(occupied) - 1)] == keys)
+        ghost += np.where(found, 0.0, w)
+    return ghost

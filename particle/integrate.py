@@ -1,0 +1,116 @@
+"""Explicit central-difference time loop shared by the PM and DEM models (paper eq. 2).
+
+Each step: internal forces (kernels), external loads, leapfrog update, energy bookkeeping
+(kinetic, strain, dissipated, external work by the trapezoidal rule), a cheap finite / energy
+growth check, and the callbacks that record history and frames.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from . import kernels
+from .model import Model
+from .probes import State
+
+
+class Unstable(RuntimeError):
+    """The run went unstable; the message names step, time, particle and quantity."""
+
+
+@dataclass
+class Stepper:
+    """The mutable state of a run: U = u_n, V = v(n - 1/2), step counter, energies."""
+    model: Model
+    dt: float
+    U: np.ndarray = None
+    V: np.ndarray = None
+    n: int = 0
+    external: float = 0.0
+    f_prev: np.ndarray = None
+    u_prev: np.ndarray = None
+    scale: float = 0.0
+    log: list = field(default_factory=list)
+
+    def __post_init__(self):
+        m = self.model
+        self.U = np.zeros((m.particles.n, 3)) if self.U is None else self.U
+        self.V = m.v0.copy() if self.V is None else self.V
+        self.F = np.zeros_like(self.U)
+        self.inv = 1.0 / m.particles.inertia
+        self.free = np.ones_like(self.U)
+        self.free.ravel()[m.fixed] = 0.0
+        self.load_dofs = np.unique(np.concatenate(m.loads.dofs)) if m.loads.dofs else np.zeros(0, np.int64)
+        self.load_pos = [np.searchsorted(self.load_dofs, d) for d in m.loads.dofs]
+        if self.f_prev is None:
+            self.f_prev = np.zeros(len(self.load_dofs))
+            self.u_prev = np.zeros(len(self.load_dofs))
+
+    def step(self, record: bool) -> State | None:
+        """Advance from t_n to t_(n+1); return the state at t_n if `record`."""
+        m, F, t = self.model, self.F, self.n * self.dt
+        F.fill(0.0)
+        strain, dissipated = m.internal_forces(self.U, F)
+        fl = np.zeros(len(self.load_dofs))
+        for pos, base, h in zip(self.load_pos, m.loads.base, m.loads.history):
+            fl[pos] += h(t) * base
+        F.ravel()[self.load_dofs] += fl
+        ul = self.U.ravel()[self.load_dofs]
+        self.external += 0.5 * float(np.dot(self.f_prev + fl, ul - self.u_prev))
+        self.f_prev, self.u_prev = fl, ul.copy()
+        first = self.n == 0
+        if record:
+            U_n, V_before = self.U.copy(), self.V.copy()
+        kinetic = kernels.advance(self.U, self.V, F, self.inv, self.free, self.dt, first)
+        self._check(t, kinetic, strain, dissipated)
+        self.n += 1
+        if not record:
+            return None
+        v_n = V_before if first else 0.5 * (V_before + self.V)
+        return State(t, U_n, v_n, kinetic, strain, dissipated, self.external)
+
+    def _check(self, t, kinetic, strain, dissipated) -> None:
+        """Abort on a non-finite energy, or (after 10 steps, once the trapezoidal work has caught up)
+        when kinetic + strain + dissipated exceeds twice the larger of the external work and the
+        initial energy: an instability grows exponentially and crosses that bound within a few steps."""
+        total = kinetic + strain + dissipated
+        if self.n == 0:
+            self.scale = total
+        bad = None
+        if not math.isfinite(total):
+            bad = "non-finite energy (displacement or force is NaN or inf)"
+        elif self.n >= 10 and total > 2.0 * max(self.external, self.scale) + 1e-30:
+            bad = (f"energy growth: kinetic + strain + dissipated = {total:.6g} J against external work "
+                   f"{self.external:.6g} J")
+        if bad:
+            U = np.where(np.isfinite(self.U), self.U, np.inf)
+            p = int(np.argmax(np.abs(U).max(axis=1)))
+            raise Unstable(f"unstable at step {self.n}, t = {t:.6g} s: {bad}; largest motion at particle {p} "
+                           f"(x = {self.model.particles.x[p, 0]:.4g}, y = {self.model.particles.x[p, 1]:.4g} m)")
+
+
+def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[State], None],
+              stop: Callable[[], bool] = lambda: False, progress_every: float = 5.0, label: str = "") -> str:
+    """Step through t_n, n = stepper.n .. n_steps; pass the state of every `every`-th step (and the
+    last) to `on_state`. Return 'complete' or 'interrupted'."""
+    t0 = last = time.perf_counter()
+    start = stepper.n
+    while stepper.n <= n_steps:
+        if stop():
+            return "interrupted"
+        state = stepper.step(stepper.n % every == 0 or stepper.n == n_steps)
+        if state is not None:
+            on_state(state)
+        now = time.perf_counter()
+        if progress_every and now - last >= progress_every:
+            done = (stepper.n - start) / max(n_steps + 1 - start, 1)
+            eta = (now - t0) * (1 - done) / max(done, 1e-12)
+            print(f"{label}step {stepper.n}/{n_steps} t = {stepper.n * stepper.dt:.5g} s "
+                  f"({100 * done:.0f} %, {now - t0:.1f} s elapsed, ~{eta:.0f} s left)", file=sys.stderr, flush=True)
+            last = now
+    return "complete"

@@ -1,0 +1,126 @@
+"""Compiled bond kernels: strains, spring law, weighted forces and moments, scatter (eq. 3).
+
+One kernel call processes one group of bonds that share a spring law; the law is a compiled
+function passed in as data, so a scene runs only the laws it uses. Per bond b (i -> image of j):
+
+    du = s * U[j] - U[i],   e = (ex, ey), t = (-ey, ex)
+    eps = (du . e) / r0,    gam = (du . t) / r0 - (theta_i + s_r theta_j) / 2        (small)
+    N = A sigma(eps),  S = A tau(gam)
+    F_i += ki (N e + S t),  F_j -= kj s * (N e + S t),  M_i += ki (r0/2) S,  M_j += kj s_r (r0/2) S
+
+The corotational variant measures eps = (l - r0)/r0 and gam = phi - mean rotation, with l and phi
+the current length and rotation of the bond, and applies N n + S (r0/l) m along the current
+bond axes (n, m), the exact derivative of the same spring energy.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True, nogil=True)
+def forces_small(law, energy, U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
+    stored = 0.0
+    dissipated = 0.0
+    for b in range(bi.shape[0]):
+        i, j = bi[b], bj[b]
+        exb, eyb, r = ex[b], ey[b], r0[b]
+        dux = sx[b] * U[j, 0] - U[i, 0]
+        duy = sy[b] * U[j, 1] - U[i, 1]
+        eps = (dux * exb + duy * eyb) / r
+        gam = (duy * exb - dux * eyb) / r - 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+        s_n, s_t = law(b, eps, gam, par, st)
+        sn[b] = s_n
+        tau[b] = s_t
+        e_s, e_d = energy(b, s_n, s_t, par, st)
+        vol = 0.5 * A * r * (ki[b] + kj[b])
+        stored += e_s * vol
+        dissipated += e_d * vol
+        N, S = A * s_n, A * s_t
+        fx = N * exb - S * eyb
+        fy = N * eyb + S * exb
+        m = 0.5 * r * S
+        a, c = ki[b], kj[b]
+        F[i, 0] += a * fx
+        F[i, 1] += a * fy
+        F[i, 2] += a * m
+        F[j, 0] -= c * sx[b] * fx
+        F[j, 1] -= c * sy[b] * fy
+        F[j, 2] += c * sr[b] * m
+    return stored, dissipated
+
+
+@nb.njit(cache=True, nogil=True)
+def forces_corotational(law, energy, U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
+    stored = 0.0
+    dissipated = 0.0
+    for b in range(bi.shape[0]):
+        i, j = bi[b], bj[b]
+        exb, eyb, r = ex[b], ey[b], r0[b]
+        dx = r * exb + sx[b] * U[j, 0] - U[i, 0]
+        dy = r * eyb + sy[b] * U[j, 1] - U[i, 1]
+        l = math.sqrt(dx * dx + dy * dy)
+        phi = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy)
+        eps = (l - r) / r
+        gam = phi - 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+        s_n, s_t = law(b, eps, gam, par, st)
+        sn[b] = s_n
+        tau[b] = s_t
+        e_s, e_d = energy(b, s_n, s_t, par, st)
+        vol = 0.5 * A * r * (ki[b] + kj[b])
+        stored += e_s * vol
+        dissipated += e_d * vol
+        nx, ny = dx / l, dy / l
+        N, S = A * s_n, A * s_t * r / l
+        fx = N * nx - S * ny
+        fy = N * ny + S * nx
+        m = 0.5 * r * A * s_t
+        a, c = ki[b], kj[b]
+        F[i, 0] += a * fx
+        F[i, 1] += a * fy
+        F[i, 2] += a * m
+        F[j, 0] -= c * sx[b] * fx
+        F[j, 1] -= c * sy[b] * fy
+        F[j, 2] += c * sr[b] * m
+    return stored, dissipated
+
+
+@nb.njit(cache=True, nogil=True)
+def advance(U, V, F, inv_inertia, free, dt, first):
+    """Central differences (leapfrog): a = F/m on free dofs; V holds v(n - 1/2) on entry.
+
+    Returns the kinetic energy at t_n with v_n = v(n - 1/2) + dt/2 a_n; leaves V = v(n + 1/2) and
+    U = u(n + 1). On the first step V holds v_0 and is first shifted to v(-1/2) = v_0 - dt/2 a_0.
+    """
+    ke = 0.0
+    n, k = U.shape
+    for p in range(n):
+        for d in range(k):
+            a = F[p, d] * inv_inertia[p, d] * free[p, d]
+            if first:
+                V[p, d] -= 0.5 * dt * a
+            v_half = V[p, d] + 0.5 * dt * a
+            ke += 0.5 * v_half * v_half / inv_inertia[p, d]
+            V[p, d] += dt * a
+            U[p, d] += dt * V[p, d]
+    return ke
+
+
+def forces_numpy(U: np.ndarray, g: dict, A: float, E: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Plain vectorised reference of `forces_small` for elastic springs (for tests)."""
+    i, j = g["i"], g["j"]
+    du_x = g["sx"] * U[j, 0] - U[i, 0]
+    du_y = g["sy"] * U[j, 1] - U[i, 1]
+    eps = (du_x * g["ex"] + du_y * g["ey"]) / g["r0"]
+    gam = (du_y * g["ex"] - du_x * g["ey"]) / g["r0"] - 0.5 * (U[i, 2] + g["sr"] * U[j, 2])
+    N, S = A * E * eps, A * G * gam
+    f = np.column_stack([N * g["ex"] - S * g["ey"], N * g["ey"] + S * g["ex"], 0.5 * g["r0"] * S])
+    F = np.zeros_like(U)
+    s = np.column_stack([g["sx"], g["sy"], g["sr"]])
+    sign = np.array([-1.0, -1.0, 1.0])
+    for k in range(3):
+        F[:, k] += np.bincount(i, g["ki"] * f[:, k], len(U))
+        F[:, k] += np.bincount(j, sign[k] * g["kj"] * s[:, k] * f[:, k], len(U))
+    return F

@@ -1,0 +1,167 @@
+"""Model builder: a Scene becomes arrays (particles, bond groups per spring law, supports, loads).
+
+All physics choices are resolved here once; the integrator only calls `internal_forces`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kernels
+from .bonds import Bonds, build_bonds
+from .lattice import Particles, build_particles
+from .materials import LAWS, Law, pair_params
+from .scene import History, Scene
+from .selection import select
+
+BOND_FIELDS = ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "ki", "kj")
+
+
+@dataclass
+class BondGroup:
+    """Bonds sharing one spring law: their arrays, parameters, state and last stresses."""
+    law: Law
+    index: np.ndarray                 # positions of these bonds in the model's Bonds table
+    arrays: dict[str, np.ndarray]
+    par: np.ndarray
+    st: np.ndarray
+    sn: np.ndarray
+    tau: np.ndarray
+
+    def args(self) -> tuple:
+        a = self.arrays
+        return tuple(a[k] for k in BOND_FIELDS)
+
+
+@dataclass(frozen=True)
+class LoadSet:
+    """Loads as fixed nodal force vectors times their time factor: F(t) = sum_k h_k(t) base_k."""
+    dofs: list[np.ndarray]
+    base: list[np.ndarray]
+    history: list[History]
+
+    def at(self, t: float, F: np.ndarray) -> None:
+        """Add the external forces at time t into the flat force array F."""
+        for d, b, h in zip(self.dofs, self.base, self.history):
+            F[d] += h(t) * b
+
+
+@dataclass
+class Model:
+    scene: Scene
+    particles: Particles
+    bonds: Bonds
+    groups: list[BondGroup]
+    fixed: np.ndarray                 # flat dof indices held at zero
+    loads: LoadSet
+    v0: np.ndarray                    # (N, 3) initial velocity
+    area: float                       # spring cross-section A = D b
+    corotational: bool
+    choices: dict = field(default_factory=dict)
+
+    @property
+    def n_dofs(self) -> int:
+        return 3 * self.particles.n
+
+    def internal_forces(self, U: np.ndarray, F: np.ndarray, groups: list[BondGroup] | None = None,
+                        corotational: bool | None = None) -> tuple[float, float]:
+        """Add the spring forces and moments at U (N, 3) into F (N, 3), update the spring state, and
+        return the stored (strain) and dissipated energy [J]."""
+        corot = self.corotational if corotational is None else corotational
+        kern = kernels.forces_corotational if corot else kernels.forces_small
+        stored = dissipated = 0.0
+        for g in self.groups if groups is None else groups:
+            s, d = kern(g.law.stress, g.law.energy, U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
+            stored += s
+            dissipated += d
+        return stored, dissipated
+
+    def bond_stress(self) -> tuple[np.ndarray, np.ndarray]:
+        """Normal and shear stress of every bond, in the order of `bonds` [Pa]."""
+        sn, tau = np.zeros(self.bonds.n), np.zeros(self.bonds.n)
+        for g in self.groups:
+            sn[g.index], tau[g.index] = g.sn, g.tau
+        return sn, tau
+
+    def bond_state(self) -> dict[str, np.ndarray]:
+        """Every state variable of the laws in use, per bond in the order of `bonds` (0 where absent)."""
+        out: dict[str, np.ndarray] = {}
+        for g in self.groups:
+            for k, name in enumerate(g.law.state_names):
+                out.setdefault(name, np.zeros(self.bonds.n))[g.index] = g.st[:, k]
+        return out
+
+    def elastic_copy_groups(self) -> list[BondGroup]:
+        """The same bonds with elastic springs of the initial moduli (for the stable time step)."""
+        law = LAWS["elastic"]
+        return [BondGroup(law, g.index, g.arrays, np.ascontiguousarray(g.par[:, :2]), np.zeros((len(g.index), 0)),
+                          np.zeros(len(g.index)), np.zeros(len(g.index))) for g in self.groups]
+
+
+def build_model(scene: Scene) -> Model:
+    p = build_particles(scene)
+    b = build_bonds(scene, p)
+    groups = _groups(scene, p, b)
+    fixed = _fixed_dofs(scene, p)
+    loads = _loads(scene, p)
+    v0 = np.zeros((p.n, 3))
+    for name, iv in scene.initial_velocity.items():
+        idx, _ = select(scene, p, iv.select, f"initial_velocity.{name}.select")
+        v0[idx, 0], v0[idx, 1] = iv.value
+    v0.ravel()[fixed] = 0.0
+    sol = scene.solver
+    choices = {
+        "method": sol.method, "beta": sol.beta, "weight": sol.weight, "radius_factor": sol.radius_factor,
+        "influence_radius_m": b.radius, "boundary": sol.boundary, "n0_interior": b.n0_interior,
+        "shear_factor": sol.shear_factor, "kinematics": sol.kinematics,
+        "moment_arm": "r0/2 per particle (energy-consistent; the printed r_ij is the bond length)",
+        "shear_strain": "gamma = (du . t)/r0 - (theta_i + theta_j)/2",
+        "effective_shear_modulus_beta1": "shear_factor * G / 2 on the square lattice",
+        "mass": "rho D^2 b", "rotary_inertia": "m D^2 / 6",
+        "symmetry": "mirror neighbours (u* = -u, v* = v, theta* = -theta for an x-plane)",
+    }
+    return Model(scene, p, b, groups, fixed, loads, v0, p.spacing * p.thickness,
+                 sol.kinematics == "corotational", choices)
+
+
+def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
+    mats = [scene.materials[n] for n in p.material_names]
+    mi, mj = p.material[b.i], p.material[b.j]
+    pair_code = mi * len(mats) + mj
+    laws: dict[str, list] = {}
+    for code in np.unique(pair_code):
+        law, par = pair_params(mats[code // len(mats)], mats[code % len(mats)], scene.solver.shear_factor)
+        laws.setdefault(law.name, []).append((code, par))
+    groups = []
+    for name, items in laws.items():
+        law = LAWS[name]
+        idx = np.flatnonzero(np.isin(pair_code, [c for c, _ in items]))
+        width = max(len(par) for _, par in items)
+        table = np.zeros((len(mats) ** 2, width))
+        for code, par in items:
+            table[code, :len(par)] = par
+        arrays = {k: np.ascontiguousarray(v) for k, v in b.take(idx).items()}
+        groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(table[pair_code[idx]]),
+                                np.zeros((len(idx), law.n_state)), np.zeros(len(idx)), np.zeros(len(idx))))
+    return groups
+
+
+def _fixed_dofs(scene: Scene, p: Particles) -> np.ndarray:
+    comp = {"x": 0, "y": 1, "rot": 2}
+    out = []
+    for name, s in scene.supports.items():
+        idx, _ = select(scene, p, s.select, f"supports.{name}.select")
+        for d in s.dofs:
+            out.append(3 * idx + comp[d])
+    return np.unique(np.concatenate(out)) if out else np.zeros(0, np.int64)
+
+
+def _loads(scene: Scene, p: Particles) -> LoadSet:
+    dofs, base, hist = [], [], []
+    for name, ld in scene.loads.items():
+        idx, w = select(scene, p, ld.select, f"loads.{name}.select")
+        dofs.append(np.concatenate([3 * idx, 3 * idx + 1]))
+        base.append(np.concatenate([ld.force * ld.direction[0] * w, ld.force * ld.direction[1] * w]))
+        hist.append(ld.history)
+    return LoadSet(dofs, base, hist)

@@ -1,0 +1,119 @@
+"""Writers shared by every solver: history.csv, summary.json, frames.pvd + frames/*.vtu.
+
+Every file is written to a temporary name in the same folder and renamed when complete, so an
+interrupted run never leaves a file that looks complete.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def write_history(path: str | Path, t: np.ndarray, columns: Mapping[str, np.ndarray],
+                  units: Mapping[str, str]) -> None:
+    """CSV: a '# units:' comment line, a header `t,<probe>,...`, one row per recorded step (SI)."""
+    names = list(columns)
+    unit_line = "# units: t=s" + "".join(f", {n}={units[n]}" for n in names)
+    data = np.column_stack([np.asarray(t, float)] + [np.asarray(columns[n], float) for n in names]) \
+        if len(t) else np.zeros((0, 1 + len(names)))
+    lines = [unit_line, ",".join(["t", *names])]
+    lines += [",".join(f"{v:.10g}" for v in row) for row in data]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def read_history(path: str | Path):
+    """The history as a pandas DataFrame (units line skipped)."""
+    import pandas as pd
+    return pd.read_csv(path, comment="#")
+
+
+def _json_default(o: Any):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o)}")
+
+
+def _finite(o: Any):
+    """Non-finite floats become null (JSON has no NaN)."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, (float, np.floating)) and not math.isfinite(o):
+        return None
+    return o
+
+
+def write_summary(path: str | Path, summary: Mapping[str, Any]) -> None:
+    atomic_write_text(path, json.dumps(_finite(dict(summary)), indent=2, default=_json_default) + "\n")
+
+
+def probe_peaks(t: np.ndarray, columns: Mapping[str, np.ndarray], units: Mapping[str, str]) -> dict:
+    """Max, min and largest magnitude of every probe, with their times."""
+    out = {}
+    for n, y in columns.items():
+        y = np.asarray(y, float)
+        if y.size == 0 or not np.isfinite(y).any():
+            out[n] = {"unit": units[n]}
+            continue
+        imax, imin = int(np.nanargmax(y)), int(np.nanargmin(y))
+        iabs = imax if abs(y[imax]) >= abs(y[imin]) else imin
+        out[n] = {"unit": units[n], "max": y[imax], "t_max": t[imax], "min": y[imin], "t_min": t[imin],
+                  "peak_abs": abs(y[iabs]), "t_peak_abs": t[iabs]}
+    return out
+
+
+class FrameWriter:
+    """ParaView series: frames/frame_NNNNNN.vtu plus frames.pvd listing the completed frames."""
+
+    def __init__(self, out_dir: str | Path):
+        self.out = Path(out_dir)
+        (self.out / "frames").mkdir(parents=True, exist_ok=True)
+        self.entries: list[tuple[float, str]] = []
+
+    def write(self, t: float, points: np.ndarray, cells: Sequence[tuple[str, np.ndarray]],
+              point_data: Mapping[str, np.ndarray], cell_data: Mapping[str, Sequence[np.ndarray]]) -> None:
+        """Write one VTU (points are 2D or 3D; cell_data holds one array per cell block)."""
+        import meshio
+        pts = np.asarray(points, float)
+        if pts.shape[1] == 2:
+            pts = np.column_stack([pts, np.zeros(len(pts))])
+        name = f"frame_{len(self.entries):06d}.vtu"
+        path = self.out / "frames" / name
+        tmp = path.with_name(f".{name}.tmp.vtu")
+        mesh = meshio.Mesh(pts, [(k, np.asarray(c)) for k, c in cells],
+                           point_data={k: np.asarray(v) for k, v in point_data.items()},
+                           cell_data={k: [np.asarray(a) for a in v] for k, v in cell_data.items()})
+        meshio.write(tmp, mesh, file_format="vtu", binary=True)
+        os.replace(tmp, path)
+        self.entries.append((float(t), f"frames/{name}"))
+        self._write_pvd()
+
+    def _write_pvd(self) -> None:
+        rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>' for t, f in self.entries)
+        atomic_write_text(self.out / "frames.pvd",
+                          '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+                          f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")

@@ -1,0 +1,145 @@
+"""Driver: scene -> model -> time loop -> history.csv, summary.json, frames (PM and DEM)."""
+from __future__ import annotations
+
+import math
+import resource
+import signal
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .frames import frame_data
+from .integrate import Stepper, Unstable, run_steps
+from .model import Model, build_model
+from .output import FrameWriter, probe_peaks, write_history, write_summary
+from .probes import State, compile_probe
+from .scene import Scene
+from .timestep import stable_dt
+
+
+@dataclass
+class Result:
+    t: np.ndarray
+    columns: dict[str, np.ndarray]
+    units: dict[str, str]
+    summary: dict
+    model: Model
+
+
+@contextmanager
+def _interruptible():
+    """SIGINT / SIGTERM set a flag that the time loop polls, so the run can flush its files."""
+    flag = {"stop": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(signum, frame):
+        flag["stop"] = True
+    for s in old:
+        signal.signal(s, handler)
+    try:
+        yield flag
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = True) -> Result:
+    """Run the particle method (or its DEM variant) on a scene; write outputs if `out_dir` is given."""
+    if scene.solver.method == "fem":
+        from reference_fem.solve import simulate as fem_simulate
+        return fem_simulate(scene, progress=progress) if out_dir is None else _fem_run(scene, out_dir, progress)
+    t_setup = time.perf_counter()
+    model = build_model(scene)
+    dt, dt_crit = stable_dt(model)
+    n_steps = max(1, math.ceil(scene.solver.t_end / dt - 1e-9))
+    dt = scene.solver.t_end / n_steps
+    probes = {name: compile_probe(model, pr) for name, pr in scene.probes.items()}
+    units = {name: pr.unit for name, pr in scene.probes.items()}
+    setup_time = time.perf_counter() - t_setup
+
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    hist_every = scene.output.history_every
+    frame_every = scene.output.frames_every if out is not None else 0
+    frames = FrameWriter(out) if frame_every else None
+    every = math.gcd(hist_every, frame_every) if frame_every else hist_every
+    t_rec: list[float] = []
+    rec: dict[str, list[float]] = {n: [] for n in probes}
+    energy = {"kinetic": [], "strain": [], "dissipated": [], "external": []}
+
+    def on_state(s: State) -> None:
+        last = s.t >= scene.solver.t_end * (1 - 1e-12)
+        n = round(s.t / dt)
+        if n % hist_every == 0 or last:
+            t_rec.append(s.t)
+            for name, f in probes.items():
+                rec[name].append(f(s))
+            for k in energy:
+                energy[k].append(getattr(s, k))
+        if frames is not None and (n % frame_every == 0 or last):
+            frames.write(s.t, *frame_data(model, s))
+
+    stepper = Stepper(model, dt)
+    status, reason = "complete", None
+    t_run = time.perf_counter()
+    with _interruptible() as flag:
+        try:
+            status = run_steps(stepper, n_steps, every, on_state, lambda: flag["stop"],
+                               scene.output.progress_every if progress else 0.0, label=f"[{scene.solver.method}] ")
+            if status == "interrupted":
+                reason = f"interrupted by a signal at step {stepper.n} of {n_steps}"
+        except Unstable as exc:
+            status, reason = "aborted", str(exc)
+    wall = time.perf_counter() - t_run
+    t = np.array(t_rec)
+    columns = {n: np.array(v) for n, v in rec.items()}
+    summary = _summary(scene, model, dt, dt_crit, n_steps, stepper.n, t, columns, units, energy,
+                       status, reason, setup_time, wall)
+    if out is not None:
+        write_history(out / "history.csv", t, columns, units)
+        write_summary(out / "summary.json", summary)
+    return Result(t, columns, units, summary, model)
+
+
+def _fem_run(scene: Scene, out_dir, progress: bool) -> Result:
+    from reference_fem.solve import run as fem_run, simulate as fem_simulate
+    fem_run(scene, Path(out_dir), progress=progress)
+    return fem_simulate(scene, progress=False)
+
+
+def energy_error(energy: dict[str, list[float]], threshold: float = 0.01) -> float:
+    """max |KE + SE + D - W| / W over the samples after W has reached `threshold` of its final value."""
+    W = np.asarray(energy["external"])
+    if W.size == 0 or W[-1] <= 0:
+        return float("nan")
+    err = np.asarray(energy["kinetic"]) + np.asarray(energy["strain"]) + np.asarray(energy["dissipated"]) - W
+    sel = W >= threshold * W[-1]
+    return float(np.max(np.abs(err[sel]) / W[sel]))
+
+
+def _summary(scene, model, dt, dt_crit, n_steps, done, t, columns, units, energy, status, reason,
+             setup_time, wall) -> dict:
+    b = model.bonds
+    return {
+        "status": status, "reason": reason, "solver": scene.solver.method, "scene": scene.title,
+        "scene_digest": scene.digest(),
+        "counts": {"particles": model.particles.n, "bonds": int(b.n), "image_bonds": int(b.image.sum()),
+                   "dofs": model.n_dofs, "fixed_dofs": int(len(model.fixed)),
+                   "laws": {g.law.name: int(len(g.index)) for g in model.groups}},
+        "dt": dt, "dt_crit": dt_crit, "safety": dt / dt_crit, "steps": n_steps, "steps_done": done,
+        "t_end": scene.solver.t_end, "setup_time_s": setup_time, "wall_time_s": wall,
+        "us_per_step": 1e6 * wall / max(done, 1),
+        "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "probes": probe_peaks(t, columns, units),
+        "energy": {**{k: (v[-1] if v else None) for k, v in energy.items()},
+                   "max_rel_error": energy_error(energy)},
+        "choices": model.choices,
+    }

@@ -1,0 +1,520 @@
+"""Scene: the single source of truth of a run, read from TOML, validated once, SI units.
+
+Every other module receives a `Scene` and never reads TOML or re-validates. Any field can be
+overridden before validation with ``--set dotted.path=value`` (value parsed as TOML).
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import schema as S
+from .schema import SceneError
+
+METHODS = ("pm", "dem", "fem")
+WEIGHTS = ("paper", "linear", "cosine")
+BOUNDARY = ("none", "ghost", "interior_n0")
+KINEMATICS = ("small", "corotational")
+SUPPORT_KINDS = {"fixed": ("x", "y", "rot"), "pinned": ("x", "y"), "roller": None}
+PROBE_KINDS = ("displacement", "velocity", "rotation", "bond_stress", "bond_strain",
+               "particle_stress", "section_force", "energy")
+ENERGY_TERMS = ("kinetic", "strain", "dissipated", "external", "error")
+EDGES = ("top", "bottom", "left", "right")
+
+# Material models and their parameters: name -> (required, optional-with-default).
+MATERIAL_MODELS: dict[str, dict[str, Any]] = {
+    "elastic": {},
+    "elastoplastic": {"yield_stress": None, "shear_yield_stress": 0.0},
+    "concrete": {"compressive_strength": None, "tensile_strength": None,
+                 "softening_modulus": None, "cohesion": 0.0, "friction_angle": 37.0,
+                 "residual_shear": 0.0},
+}
+
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic material (SI): E [Pa], nu [-], density [kg/m3]; model-specific `params` [Pa, deg]."""
+    name: str
+    model: str
+    E: float
+    nu: float
+    density: float
+    params: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def G(self) -> float:
+        return self.E / (2.0 * (1.0 + self.nu))
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rectangle [x0, x0+lx] x [y0, y0+ly] filled with particles of diameter `spacing` [m]."""
+    name: str
+    origin: tuple[float, float]
+    size: tuple[float, float]
+    spacing: float
+    thickness: float
+    material: str
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (round(self.size[0] / self.spacing), round(self.size[1] / self.spacing))
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Particles picked by `point` (nearest), `box` (centres inside) or `edge` (outer row, by overlap)."""
+    kind: str
+    point: tuple[float, float] | None = None
+    box: tuple[float, float, float, float] | None = None
+    edge: str | None = None
+    span: tuple[float, float] | None = None
+    body: str | None = None
+
+
+@dataclass(frozen=True)
+class Support:
+    name: str
+    kind: str
+    dofs: tuple[str, ...]
+    select: Selection
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """Mirror plane `axis` = `at`: the mirror image of the body is a neighbour (SPEC §1)."""
+    name: str
+    axis: str
+    at: float
+
+
+@dataclass(frozen=True)
+class History:
+    """Piecewise-linear time factor: points (t [s], factor [-]); constant after the last point."""
+    times: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __call__(self, t: float) -> float:
+        ts, vs = self.times, self.values
+        if t <= ts[0]:
+            return vs[0] if t == ts[0] else 0.0 if ts[0] > 0 else vs[0]
+        if t >= ts[-1]:
+            return vs[-1]
+        lo, hi = 0, len(ts) - 1
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if ts[mid] <= t:
+                lo = mid
+            else:
+                hi = mid
+        t0, t1 = ts[lo], ts[hi]
+        return vs[lo] + (vs[hi] - vs[lo]) * (t - t0) / (t1 - t0) if t1 > t0 else vs[hi]
+
+
+@dataclass(frozen=True)
+class Load:
+    """Total force `force` [N] along `direction`, times `history(t)`, shared over the selection."""
+    name: str
+    select: Selection
+    force: float
+    direction: tuple[float, float]
+    history: History
+
+
+@dataclass(frozen=True)
+class InitialVelocity:
+    name: str
+    select: Selection
+    value: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Probe:
+    name: str
+    kind: str
+    at: tuple[float, float] | None
+    component: str
+    line: tuple[str, float] | None = None
+
+    @property
+    def unit(self) -> str:
+        return {"displacement": "m", "velocity": "m/s", "rotation": "rad", "bond_stress": "Pa",
+                "bond_strain": "-", "particle_stress": "Pa", "section_force": "N",
+                "energy": "J"}[self.kind]
+
+
+@dataclass(frozen=True)
+class Solver:
+    method: str = "pm"
+    beta: float = 1.0
+    weight: str = "paper"
+    radius_factor: float = 1.0
+    boundary: str = "ghost"
+    shear_factor: float = 1.0
+    kinematics: str = "small"
+    safety: float = 0.8
+    t_end: float = 0.04
+    dt: float | None = None
+    fem_element: str = "quad2"
+    fem_refine: int = 1
+
+
+@dataclass(frozen=True)
+class Output:
+    history_every: int = 1
+    frames_every: int = 0
+    checkpoint_every: int = 0
+    progress_every: float = 5.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    title: str
+    materials: dict[str, Material]
+    bodies: dict[str, Body]
+    supports: dict[str, Support]
+    symmetry: dict[str, Symmetry]
+    loads: dict[str, Load]
+    initial_velocity: dict[str, InitialVelocity]
+    probes: dict[str, Probe]
+    solver: Solver
+    output: Output
+    raw: dict = field(repr=False, compare=False, default_factory=dict)
+
+    @property
+    def spacing(self) -> float:
+        return next(iter(self.bodies.values())).spacing
+
+    @property
+    def thickness(self) -> float:
+        return next(iter(self.bodies.values())).thickness
+
+    def digest(self) -> str:
+        """Hash of the resolved scene (for caches)."""
+        return hashlib.sha256(json.dumps(self.raw, sort_keys=True).encode()).hexdigest()[:16]
+
+
+TOP_KEYS = ("title", "units", "materials", "bodies", "supports", "symmetry", "loads",
+            "initial_velocity", "probes", "solver", "output")
+
+
+def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scene:
+    """Read a TOML scene, apply ``dotted.key=value`` overrides, validate."""
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError("scene", str(path), "file does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError("scene", str(path), f"is not valid TOML ({exc})") from None
+    return parse_scene(apply_overrides(raw, overrides))
+
+
+def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    raw = copy.deepcopy(raw)
+    for item in overrides:
+        if "=" not in item:
+            raise SceneError("--set", item, "must look like dotted.path=value")
+        key, text = item.split("=", 1)
+        key = key.strip()
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        parts = key.split(".")
+        node = raw
+        for i, p in enumerate(parts[:-1]):
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise SceneError(".".join(parts[: i + 1]), node, "is not a table; cannot set a key inside it")
+        node[parts[-1]] = value
+    return raw
+
+
+def parse_scene(raw: Any) -> Scene:
+    """Validate a scene dictionary; raise `SceneError` naming the first bad field."""
+    S.table(raw, "scene")
+    S.keys(raw, TOP_KEYS, "")
+    units = S.table(raw.get("units", {"system": "SI"}), "units")
+    S.keys(units, ("system",), "units")
+    S.choice(units, "system", "units", ("SI",), "SI")
+    materials = {n: _material(n, m) for n, m in _named(raw, "materials", required=True).items()}
+    bodies = {n: _body(n, b, materials) for n, b in _named(raw, "bodies", required=True).items()}
+    _check_bodies(bodies)
+    box = _bounding_box(bodies)
+    solver = _solver(S.table(raw.get("solver", {}), "solver"))
+    symmetry = {n: _symmetry(n, s, box) for n, s in _named(raw, "symmetry").items()}
+    supports = {n: _support(n, s, box, bodies) for n, s in _named(raw, "supports").items()}
+    loads = {n: _load(n, l, box, bodies) for n, l in _named(raw, "loads").items()}
+    vel = {n: _initial_velocity(n, v, box, bodies) for n, v in _named(raw, "initial_velocity").items()}
+    probes = {n: _probe(n, p, box) for n, p in _named(raw, "probes").items()}
+    output = _output(S.table(raw.get("output", {}), "output"))
+    title = S.string(raw, "title", "", "untitled")
+    return Scene(title, materials, bodies, supports, symmetry, loads, vel, probes, solver, output, raw)
+
+
+def _named(raw: dict, key: str, required: bool = False) -> dict:
+    d = raw.get(key)
+    if d is None:
+        if required:
+            raise SceneError(key, None, "is required: at least one named table, e.g. [" + key + ".name]")
+        return {}
+    S.table(d, key)
+    if required and not d:
+        raise SceneError(key, d, "must hold at least one named table")
+    for n, v in d.items():
+        S.table(v, f"{key}.{n}")
+    return d
+
+
+def _material(name: str, d: dict) -> Material:
+    p = f"materials.{name}"
+    model = S.choice(d, "model", p, tuple(MATERIAL_MODELS), "elastic")
+    extra = MATERIAL_MODELS[model]
+    S.keys(d, ("model", "E", "nu", "density", *extra), p)
+    E = S.number(d, "E", p, lo=0.0, lo_open=True)
+    nu = S.number(d, "nu", p, 0.0, lo=0.0, hi=0.499)
+    rho = S.number(d, "density", p, lo=0.0, lo_open=True)
+    params = {}
+    for k, default in extra.items():
+        if default is None:
+            params[k] = S.number(d, k, p, lo=0.0, lo_open=True)
+        else:
+            params[k] = S.number(d, k, p, default, lo=0.0, hi=89.0 if k == "friction_angle" else None)
+    return Material(name, model, E, nu, rho, params)
+
+
+def _body(name: str, d: dict, materials: dict[str, Material]) -> Body:
+    p = f"bodies.{name}"
+    S.keys(d, ("origin", "size", "spacing", "thickness", "material"), p)
+    origin = S.vector(d, "origin", p, 2, (0.0, 0.0))
+    size = S.vector(d, "size", p, 2)
+    for k, v in zip("xy", size):
+        if v <= 0:
+            raise SceneError(f"{p}.size", list(size), "both lengths must be > 0")
+    spacing = S.number(d, "spacing", p, lo=0.0, lo_open=True)
+    for k, v in zip("xy", size):
+        n = v / spacing
+        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
+            raise SceneError(f"{p}.spacing", spacing,
+                             f"must divide the body size {list(size)} into a whole number of particles "
+                             f"({k}: {n:.6g} particles)")
+    thickness = S.number(d, "thickness", p, lo=0.0, lo_open=True)
+    material = S.string(d, "material", p)
+    if material not in materials:
+        raise SceneError(f"{p}.material", material, f"must name a material: {', '.join(materials)}")
+    return Body(name, origin, size, spacing, thickness, material)
+
+
+def _check_bodies(bodies: dict[str, Body]) -> None:
+    """All bodies share one lattice (spacing, thickness, aligned origins) and do not overlap."""
+    items = list(bodies.values())
+    ref = items[0]
+    for b in items[1:]:
+        p = f"bodies.{b.name}"
+        if not math.isclose(b.spacing, ref.spacing, rel_tol=1e-9):
+            raise SceneError(f"{p}.spacing", b.spacing, f"must equal the spacing of body '{ref.name}' ({ref.spacing:g})")
+        if not math.isclose(b.thickness, ref.thickness, rel_tol=1e-9):
+            raise SceneError(f"{p}.thickness", b.thickness, f"must equal the thickness of body '{ref.name}'")
+        for k in range(2):
+            off = (b.origin[k] - ref.origin[k]) / ref.spacing
+            if abs(off - round(off)) > 1e-6:
+                raise SceneError(f"{p}.origin", list(b.origin), "must lie on the lattice of the first body "
+                                 f"(offset a whole number of spacings from {list(ref.origin)})")
+    for i, a in enumerate(items):
+        for b in items[i + 1:]:
+            ox = min(a.origin[0] + a.size[0], b.origin[0] + b.size[0]) - max(a.origin[0], b.origin[0])
+            oy = min(a.origin[1] + a.size[1], b.origin[1] + b.size[1]) - max(a.origin[1], b.origin[1])
+            if ox > 1e-9 * ref.spacing and oy > 1e-9 * ref.spacing:
+                raise SceneError(f"bodies.{b.name}", list(b.origin) + list(b.size), f"overlaps body '{a.name}'")
+
+
+def _bounding_box(bodies: dict[str, Body]) -> tuple[float, float, float, float]:
+    xs = [b.origin[0] for b in bodies.values()] + [b.origin[0] + b.size[0] for b in bodies.values()]
+    ys = [b.origin[1] for b in bodies.values()] + [b.origin[1] + b.size[1] for b in bodies.values()]
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def _inside(pt, box, tol) -> bool:
+    return box[0] - tol <= pt[0] <= box[2] + tol and box[1] - tol <= pt[1] <= box[3] + tol
+
+
+def _selection(d: Any, p: str, box, bodies: dict[str, Body]) -> Selection:
+    S.table(d, p)
+    S.keys(d, ("point", "box", "edge", "span", "body"), p)
+    given = [k for k in ("point", "box", "edge") if k in d]
+    if len(given) != 1:
+        raise SceneError(p, d, "must give exactly one of point = [x, y], box = [x0, y0, x1, y1], edge = 'top'|...")
+    body = S.string(d, "body", p, None)
+    if body is not None and body not in bodies:
+        raise SceneError(f"{p}.body", body, f"must name a body: {', '.join(bodies)}")
+    tol = 1e-9 * max(box[2] - box[0], box[3] - box[1])
+    kind = given[0]
+    if kind == "point":
+        pt = S.vector(d, "point", p, 2)
+        if not _inside(pt, box, tol):
+            raise SceneError(f"{p}.point", list(pt), f"must lie inside the bodies' bounding box {list(box)}")
+        return Selection("point", point=pt, body=body)
+    if kind == "box":
+        bx = S.vector(d, "box", p, 4)
+        if bx[2] < bx[0] or bx[3] < bx[1]:
+            raise SceneError(f"{p}.box", list(bx), "must be [x0, y0, x1, y1] with x1 >= x0 and y1 >= y0")
+        return Selection("box", box=bx, body=body)
+    edge = S.choice(d, "edge", p, EDGES)
+    span = S.vector(d, "span", p, 2, None)
+    if span is not None and span[1] < span[0]:
+        raise SceneError(f"{p}.span", list(span), "must be [from, to] with to >= from")
+    return Selection("edge", edge=edge, span=span, body=body)
+
+
+def _support(name: str, d: dict, box, bodies) -> Support:
+    p = f"supports.{name}"
+    S.keys(d, ("kind", "select", "fix"), p)
+    kind = S.choice(d, "kind", p, tuple(SUPPORT_KINDS))
+    dofs = SUPPORT_KINDS[kind]
+    if kind == "roller":
+        dofs = (S.choice(d, "fix", p, ("x", "y"), "y"),)
+    elif "fix" in d:
+        raise SceneError(f"{p}.fix", d["fix"], "is only for kind = 'roller'")
+    if "select" not in d:
+        raise SceneError(f"{p}.select", None, "is required")
+    return Support(name, kind, dofs, _selection(d["select"], f"{p}.select", box, bodies))
+
+
+def _symmetry(name: str, d: dict, box) -> Symmetry:
+    p = f"symmetry.{name}"
+    S.keys(d, ("axis", "at"), p)
+    axis = S.choice(d, "axis", p, ("x", "y"))
+    at = S.number(d, "at", p)
+    k = 0 if axis == "x" else 1
+    tol = 1e-9 * max(box[2] - box[0], box[3] - box[1])
+    if not (abs(at - box[k]) <= tol or abs(at - box[k + 2]) <= tol):
+        raise SceneError(f"{p}.at", at, f"must lie on a face of the bodies: {box[k]:g} or {box[k + 2]:g}")
+    return Symmetry(name, axis, at)
+
+
+def _history(d: Any, p: str) -> History:
+    S.table(d, p)
+    kind = S.choice(d, "kind", p, ("triangle", "table", "constant", "step"))
+    if kind == "triangle":
+        S.keys(d, ("kind", "peak_time", "end_time"), p)
+        tp = S.number(d, "peak_time", p, lo=0.0)
+        te = S.number(d, "end_time", p, lo=0.0, lo_open=True)
+        if te <= tp:
+            raise SceneError(f"{p}.end_time", te, f"must be > peak_time ({tp:g})")
+        return History((0.0, tp, te), (0.0 if tp > 0 else 1.0, 1.0, 0.0))
+    if kind == "constant":
+        S.keys(d, ("kind",), p)
+        return History((0.0,), (1.0,))
+    if kind == "step":
+        S.keys(d, ("kind", "start_time"), p)
+        t0 = S.number(d, "start_time", p, 0.0, lo=0.0)
+        return History((t0, t0), (0.0, 1.0)) if t0 > 0 else History((0.0,), (1.0,))
+    S.keys(d, ("kind", "points"), p)
+    pts = d.get("points")
+    if (not isinstance(pts, list) or len(pts) < 1
+            or any(not isinstance(q, list) or len(q) != 2 or any(isinstance(x, bool) or not isinstance(x, (int, float))
+                                                                 or not math.isfinite(x) for x in q) for q in pts)):
+        raise SceneError(f"{p}.points", pts, "must be a list of [time, factor] pairs of finite numbers")
+    ts = [float(q[0]) for q in pts]
+    if ts[0] < 0 or any(b < a for a, b in zip(ts, ts[1:])):
+        raise SceneError(f"{p}.points", pts, "times must be >= 0 and non-decreasing")
+    return History(tuple(ts), tuple(float(q[1]) for q in pts))
+
+
+def _unit(v: tuple[float, float], p: str) -> tuple[float, float]:
+    n = math.hypot(*v)
+    if n == 0:
+        raise SceneError(p, list(v), "must be a non-zero vector")
+    return (v[0] / n, v[1] / n)
+
+
+def _load(name: str, d: dict, box, bodies) -> Load:
+    p = f"loads.{name}"
+    S.keys(d, ("select", "force", "direction", "history"), p)
+    if "select" not in d:
+        raise SceneError(f"{p}.select", None, "is required")
+    if "history" not in d:
+        raise SceneError(f"{p}.history", None, "is required (kind = 'triangle' | 'table' | 'constant' | 'step')")
+    force = S.number(d, "force", p)
+    direction = _unit(S.vector(d, "direction", p, 2, (0.0, -1.0)), f"{p}.direction")
+    return Load(name, _selection(d["select"], f"{p}.select", box, bodies), force, direction,
+                _history(d["history"], f"{p}.history"))
+
+
+def _initial_velocity(name: str, d: dict, box, bodies) -> InitialVelocity:
+    p = f"initial_velocity.{name}"
+    S.keys(d, ("select", "value"), p)
+    if "select" not in d:
+        raise SceneError(f"{p}.select", None, "is required")
+    return InitialVelocity(name, _selection(d["select"], f"{p}.select", box, bodies), S.vector(d, "value", p, 2))
+
+
+def _probe(name: str, d: dict, box) -> Probe:
+    p = f"probes.{name}"
+    S.keys(d, ("kind", "at", "component", "line"), p)
+    kind = S.choice(d, "kind", p, PROBE_KINDS)
+    tol = 1e-9 * max(box[2] - box[0], box[3] - box[1])
+    if kind == "energy":
+        return Probe(name, kind, None, S.choice(d, "component", p, ENERGY_TERMS))
+    if kind == "section_force":
+        line = S.table(d.get("line", None) if "line" in d else _missing(f"{p}.line"), f"{p}.line")
+        S.keys(line, ("x", "y"), f"{p}.line")
+        if len(line) != 1:
+            raise SceneError(f"{p}.line", line, "must give exactly one of x = value or y = value")
+        ax, val = next(iter(line.items()))
+        at = S.number(line, ax, f"{p}.line")
+        k = 0 if ax == "x" else 1
+        if not box[k] - tol <= at <= box[k + 2] + tol:
+            raise SceneError(f"{p}.line.{ax}", at, f"must cut the bodies: between {box[k]:g} and {box[k + 2]:g}")
+        comp = S.choice(d, "component", p, ("normal", "shear"), "normal")
+        return Probe(name, kind, None, comp, (ax, at))
+    at = S.vector(d, "at", p, 2)
+    if not _inside(at, box, tol):
+        raise SceneError(f"{p}.at", list(at), f"must lie inside the bodies' bounding box {list(box)}")
+    comps = {"displacement": ("x", "y"), "velocity": ("x", "y"), "rotation": ("z",),
+             "bond_stress": ("normal_x", "normal_y", "shear_x", "shear_y"),
+             "bond_strain": ("normal_x", "normal_y", "shear_x", "shear_y"),
+             "particle_stress": ("xx", "yy", "xy")}[kind]
+    return Probe(name, kind, at, S.choice(d, "component", p, comps, comps[0] if len(comps) == 1 else S._MISSING))
+
+
+def _missing(field_: str):
+    raise SceneError(field_, None, "is required")
+
+
+def _solver(d: dict) -> Solver:
+    p = "solver"
+    S.keys(d, Solver.__dataclass_fields__, p)
+    dt = S.number(d, "dt", p, None, lo=0.0, lo_open=True)
+    return Solver(
+        method=S.choice(d, "method", p, METHODS, "pm"),
+        beta=S.number(d, "beta", p, 1.0, lo=1.0, hi=16.0),
+        weight=S.choice(d, "weight", p, WEIGHTS, "paper"),
+        radius_factor=S.number(d, "radius_factor", p, 1.0, lo=1.0, hi=2.0),
+        boundary=S.choice(d, "boundary", p, BOUNDARY, "ghost"),
+        shear_factor=S.number(d, "shear_factor", p, 1.0, lo=0.0, hi=4.0),
+        kinematics=S.choice(d, "kinematics", p, KINEMATICS, "small"),
+        safety=S.number(d, "safety", p, 0.8, lo=0.0, hi=1.0, lo_open=True),
+        t_end=S.number(d, "t_end", p, lo=0.0, lo_open=True),
+        dt=dt,
+        fem_element=S.choice(d, "fem_element", p, ("quad2", "quad1", "hex2", "hex1"), "quad2"),
+        fem_refine=S.number(d, "fem_refine", p, 1, lo=1, hi=16, integer=True),
+    )
+
+
+def _output(d: dict) -> Output:
+    p = "output"
+    S.keys(d, Output.__dataclass_fields__, p)
+    return Output(
+        history_every=S.number(d, "history_every", p, 1, lo=1, integer=True),
+        frames_every=S.number(d, "frames_every", p, 0, lo=0, integer=True),
+        checkpoint_every=S.number(d, "checkpoint_every", p, 0, lo=0, integer=True),
+        progress_every=S.number(d, "progress_every", p, 5.0, lo=0.0),
+    )

@@ -1,0 +1,47 @@
+"""Stable time step of central differences: dt_crit = 2 / omega_max (undamped), dt = safety * dt_crit.
+
+omega_max^2 is the largest eigenvalue of M^-1 K with the initial (elastic) spring moduli. Rows of
+K carry the per-particle factor c = 2d/n0 (K = C K_w, K_w symmetric), so the symmetric form
+(C M^-1)^1/2 K_w (C M^-1)^1/2 is solved matrix-free with Lanczos, using the force kernel itself.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse.linalg import LinearOperator, eigsh
+
+from .model import Model
+from .scene import SceneError
+
+
+def omega_max(model: Model, tol: float = 1e-8) -> float:
+    groups = model.elastic_copy_groups()
+    n = model.particles.n
+    c = model.bonds.c
+    d = (np.repeat(c, 3) / model.particles.inertia.ravel())
+    sq = np.sqrt(d)
+    free = np.ones(3 * n, bool)
+    free[model.fixed] = False
+    scale = np.where(free, sq / np.repeat(c, 3), 0.0)
+
+    def matvec(x):
+        U = (sq * np.where(free, np.ravel(x), 0.0)).reshape(n, 3)
+        F = np.zeros((n, 3))
+        model.internal_forces(U, F, groups, corotational=False)
+        return -scale * F.ravel()
+
+    op = LinearOperator((3 * n, 3 * n), matvec=matvec, dtype=float)
+    v0 = np.random.default_rng(0).standard_normal(3 * n)
+    lam = eigsh(op, k=1, which="LA", tol=tol, v0=v0, return_eigenvectors=False, ncv=min(3 * n, 40))[0]
+    return float(np.sqrt(lam))
+
+
+def stable_dt(model: Model) -> tuple[float, float]:
+    """(dt, dt_crit): the scene's dt if given and stable, else safety * dt_crit; refuse dt > dt_crit."""
+    dt_crit = 2.0 / omega_max(model)
+    sol = model.scene.solver
+    if sol.dt is not None:
+        if sol.dt > dt_crit:
+            raise SceneError("solver.dt", sol.dt, f"exceeds the stability limit 2/omega_max = {dt_crit:.6g} s; "
+                             f"must be <= {dt_crit:.6g}")
+        return sol.dt, dt_crit
+    return sol.safety * dt_crit, dt_crit

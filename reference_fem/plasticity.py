@@ -1,0 +1,102 @@
+"""Material laws at quadrature points: strain (Voigt, engineering shear) -> stress.
+
+2D = plane stress, components (xx, yy, xy); 3D components (xx, yy, zz, xy, yz, xz).
+von Mises elastic-perfectly plastic, backward Euler: radial return in 3D, closest-point
+projection in plane stress (Simo & Hughes, Computational Inelasticity, §3.4), vectorised over
+points. Every function is pure: it returns the new state and never mutates its inputs.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+NCOMP = {2: 3, 3: 6}
+
+
+def elastic_matrix(E: float, nu: float, dim: int) -> np.ndarray:
+    """Isotropic elasticity in Voigt form (engineering shear); dim 2 = plane stress."""
+    G = E / (2.0 * (1.0 + nu))
+    if dim == 2:
+        c = E / (1.0 - nu * nu)
+        return np.array([[c, c * nu, 0.0], [c * nu, c, 0.0], [0.0, 0.0, G]])
+    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+    D = np.zeros((6, 6))
+    D[:3, :3] = lam
+    D[:3, :3] += 2.0 * G * np.eye(3)
+    D[3:, 3:] = G * np.eye(3)
+    return D
+
+
+def von_mises(sigma: np.ndarray) -> np.ndarray:
+    """Equivalent stress of (n, 3) plane-stress or (n, 6) 3D stresses."""
+    s = np.asarray(sigma)
+    if s.shape[1] == 3:
+        return np.sqrt(np.maximum(s[:, 0] ** 2 + s[:, 1] ** 2 - s[:, 0] * s[:, 1] + 3.0 * s[:, 2] ** 2, 0.0))
+    d = s[:, :3] - s[:, :3].mean(axis=1, keepdims=True)
+    return np.sqrt(1.5 * (d ** 2).sum(axis=1) + 3.0 * (s[:, 3:] ** 2).sum(axis=1))
+
+
+def j2_update(eps: np.ndarray, eps_p: np.ndarray, E: float, nu: float, sigma_y: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(stress, new plastic strain, equivalent plastic strain increment) for total strains `eps`.
+
+    The dissipation of the step per unit volume is sigma_y * increment (perfect plasticity).
+    """
+    if eps.shape[1] == 3:
+        return _plane_stress(eps, eps_p, E, nu, sigma_y)
+    return _radial_return(eps, eps_p, E, nu, sigma_y)
+
+
+def _radial_return(eps, eps_p, E, nu, sy):
+    G = E / (2.0 * (1.0 + nu))
+    sig = (eps - eps_p) @ elastic_matrix(E, nu, 3)
+    q = von_mises(sig)
+    dlam = np.zeros(len(sig))
+    yld = q > sy
+    if not yld.any():
+        return sig, eps_p, dlam
+    s = sig[yld].copy()
+    p = s[:, :3].mean(axis=1, keepdims=True)
+    s[:, :3] -= p
+    qy = q[yld][:, None]
+    dlam[yld] = (q[yld] - sy) / (3.0 * G)
+    n = 1.5 * s / qy                                  # flow direction (tensor components)
+    n[:, 3:] *= 2.0                                   # engineering shear
+    eps_p = eps_p.copy()
+    eps_p[yld] += dlam[yld][:, None] * n
+    s *= sy / qy
+    s[:, :3] += p
+    sig[yld] = s
+    return sig, eps_p, dlam
+
+
+def _plane_stress(eps, eps_p, E, nu, sy, tol=1e-14, max_iter=60):
+    """Closest point in the eigenbasis shared by P and C: a1 = (s11+s22)/sqrt2, a2 = (s22-s11)/sqrt2, a3 = s12."""
+    G = E / (2.0 * (1.0 + nu))
+    sig = (eps - eps_p) @ elastic_matrix(E, nu, 2)
+    a1 = (sig[:, 0] + sig[:, 1]) / np.sqrt(2.0)
+    a2 = (sig[:, 1] - sig[:, 0]) / np.sqrt(2.0)
+    a3 = sig[:, 2]
+    r2 = sy * sy / 3.0
+    f = 0.5 * (a1 * a1 / 3.0 + a2 * a2 + 2.0 * a3 * a3) - r2
+    dgam = np.zeros(len(sig))
+    yld = f > tol * r2
+    if not yld.any():
+        return sig, eps_p, dgam
+    A, Bq = a1[yld] ** 2 / 3.0, a2[yld] ** 2 + 2.0 * a3[yld] ** 2
+    al, be = E / (3.0 * (1.0 - nu)), 2.0 * G
+    x = np.zeros(len(A))
+    for _ in range(max_iter):            # f convex decreasing in x: Newton from 0 rises monotonically
+        ca, cb = 1.0 + al * x, 1.0 + be * x
+        fx = 0.5 * (A / ca ** 2 + Bq / cb ** 2) - r2
+        if np.all(np.abs(fx) <= tol * r2):
+            break
+        x -= fx / -(al * A / ca ** 3 + be * Bq / cb ** 3)
+    ca, cb = 1.0 + al * x, 1.0 + be * x
+    b1, b2, b3 = a1[yld] / ca, a2[yld] / cb, a3[yld] / cb
+    s = np.column_stack([(b1 - b2) / np.sqrt(2.0), (b1 + b2) / np.sqrt(2.0), b3])
+    sig[yld] = s
+    P = np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, 0.0], [0.0, 0.0, 6.0]]) / 3.0
+    eps_p = eps_p.copy()
+    eps_p[yld] += x[:, None] * (s @ P)                  # engineering shear through P's factor 6/3
+    dgam[yld] = x * (2.0 / 3.0) * sy                    # equivalent plastic strain increment
+    return sig, eps_p, dgam

@@ -1,0 +1,99 @@
+"""Scene probes as functions of the FEM state.
+
+- displacement / velocity at a point: mean over the nodes nearest to it (in 3D: through the thickness).
+- rotation: (dv/dx - du/dy) / 2 at the nearest quadrature point(s).
+- bond_stress / particle_stress: normal_x|xx -> sigma_xx, normal_y|yy -> sigma_yy, shear_*|xy -> sigma_xy
+  at the nearest quadrature point(s); bond_strain the same strains (tensor shear eps_xy = gamma_xy / 2).
+- section_force on line x = a (or y = a): the line is snapped to the nearest element boundary; the
+  force is the sum, over the nodes on the line, of the internal nodal forces of the elements on the
+  low side (x < a): normal -> along x (= int sigma_xx dA, tension positive), shear -> along y
+  (= int sigma_xy dA). This is the stress resultant in the weak (work-conjugate) sense; it is exact
+  for a static state and needs no stress extrapolation to the line.
+- energy: kinetic, strain (elastic), dissipated (plastic work), external, error = KE + SE + Wp - Wext.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from particle.scene import Probe
+from .mesh import FemMesh
+
+
+@dataclass
+class State:
+    u: np.ndarray
+    v: np.ndarray
+    eps: np.ndarray            # (n_qp, ncomp) engineering shear
+    sigma: np.ndarray          # (n_qp, ncomp)
+    energy: dict[str, float]
+
+
+COMPONENT = {"normal_x": "xx", "normal_y": "yy", "shear_x": "xy", "shear_y": "xy", "xx": "xx", "yy": "yy", "xy": "xy"}
+
+
+def voigt_index(dim: int, comp: str) -> int:
+    return {"xx": 0, "yy": 1, "xy": 2 if dim == 2 else 3}[comp]
+
+
+def _nearest(points: np.ndarray, at, tol: float) -> np.ndarray:
+    d = np.hypot(*(points[:, :2] - np.asarray(at)).T)
+    return np.flatnonzero(d <= d.min() + tol)
+
+
+def _spin_row(fm: FemMesh, grads: np.ndarray, qps: np.ndarray) -> sp.csr_matrix:
+    """Row over DOFs: mean over qps of (dv/dx - du/dy) / 2."""
+    row = np.zeros(fm.n_dofs)
+    for q in qps:
+        e, k = divmod(int(q), fm.n_qp)
+        g = grads[e, k]
+        np.add.at(row, fm.dim * fm.conn[e] + 1, 0.5 * g[0] / len(qps))
+        np.add.at(row, fm.dim * fm.conn[e] + 0, -0.5 * g[1] / len(qps))
+    return sp.csr_matrix(row)
+
+
+def _section_row(fm: FemMesh, B: sp.csr_matrix, probe: Probe, w: np.ndarray, ncomp: int) -> np.ndarray:
+    """Vector s with section force = s @ sigma.ravel()."""
+    axis, at = {"x": 0, "y": 1}[probe.line[0]], probe.line[1]
+    verts = np.unique(fm.basis.mesh.p[axis].round(12))
+    at = verts[np.argmin(np.abs(verts - at))]
+    tol = 1e-9 * fm.h
+    on_line = np.flatnonzero(np.abs(fm.nodes[:, axis] - at) <= tol)
+    direction = axis if probe.component == "normal" else 1 - axis
+    cols = B.tocsc()[:, fm.dim * on_line + direction]
+    s = np.asarray(cols.sum(axis=1)).ravel()
+    centroid = fm.nodes[fm.conn, axis].mean(axis=1)
+    low = np.repeat(centroid < at, fm.n_qp * ncomp)
+    return s * low * np.repeat(w, ncomp)
+
+
+def build_probes(fm: FemMesh, probes: dict[str, Probe], B: sp.csr_matrix, w: np.ndarray,
+                 grads: np.ndarray, tol: float) -> dict[str, Callable[[State], float]]:
+    """name -> evaluator of the probe on a State."""
+    ncomp = B.shape[0] // len(w)
+    out: dict[str, Callable[[State], float]] = {}
+    for name, p in probes.items():
+        if p.kind in ("displacement", "velocity"):
+            dofs = fm.dim * _nearest(fm.nodes, p.at, tol) + {"x": 0, "y": 1}[p.component]
+            key = "u" if p.kind == "displacement" else "v"
+            out[name] = (lambda d, k: lambda s: float(getattr(s, k)[d].mean()))(dofs, key)
+        elif p.kind == "rotation":
+            row = _spin_row(fm, grads, _nearest(fm.qp, p.at, tol))
+            out[name] = (lambda r: lambda s: float((r @ s.u)[0]))(row)
+        elif p.kind in ("bond_stress", "particle_stress", "bond_strain"):
+            qps = _nearest(fm.qp, p.at, tol)
+            c = voigt_index(fm.dim, COMPONENT[p.component])
+            if p.kind == "bond_strain":
+                f = 0.5 if c >= fm.dim else 1.0
+                out[name] = (lambda q, c, f: lambda s: float(f * s.eps[q, c].mean()))(qps, c, f)
+            else:
+                out[name] = (lambda q, c: lambda s: float(s.sigma[q, c].mean()))(qps, c)
+        elif p.kind == "section_force":
+            row = _section_row(fm, B, p, w, ncomp)
+            out[name] = (lambda r: lambda s: float(r @ s.sigma.ravel()))(row)
+        else:
+            out[name] = (lambda k: lambda s: float(s.energy[k]))(p.component)
+    return out
