@@ -69,10 +69,10 @@ class Model:
         """Add the spring forces and moments at U (N, 3) into F (N, 3), update the spring state, and
         return the stored (strain) and dissipated energy [J]."""
         corot = self.corotational if corotational is None else corotational
-        kern = kernels.forces_corotational if corot else kernels.forces_small
         stored = dissipated = 0.0
         for g in self.groups if groups is None else groups:
-            s, d = kern(g.law.stress, g.law.energy, U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
+            kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot)
+            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
             stored += s
             dissipated += d
         return stored, dissipated

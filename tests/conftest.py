@@ -1,0 +1,45 @@
+"""Shared fixtures: the shipped scenes and the T1 series references."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reference_fem.series import Beam, euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "studies" / "scenes"
+T1 = SCENES / "steel_beam_elastic.toml"
+
+# T1 (SPEC §4): span 3.2 m, depth 0.2 m, width 0.1 m, E = 200 GPa, nu = 0.3, rho = 7850 kg/m3,
+# triangular pulse P = 1000 kN (peak 2.5 ms, zero 5 ms) at midspan of the full beam.
+T1_BEAM = Beam(L=3.2, h=0.2, b=0.1, E=2e11, nu=0.3, rho=7850.0)
+T1_PULSE = ([0.0, 2.5e-3, 5e-3], [0.0, 1e6, 0.0])
+
+
+def peak_and_period(t: np.ndarray, down: np.ndarray) -> tuple[float, float, float]:
+    """First peak, its time, and the free-vibration period (after the 5 ms pulse)."""
+    pk, tp = first_peak(t, down)
+    return pk, tp, period(t, down, 5e-3)
+
+
+@pytest.fixture(scope="session")
+def t1_series() -> dict[str, tuple[float, float, float]]:
+    t = np.linspace(0.0, 0.04, 40001)
+    out = {}
+    for name, modes in (("euler_bernoulli", euler_bernoulli_modes), ("timoshenko", timoshenko_modes)):
+        out[name] = peak_and_period(t, midspan_response(modes(T1_BEAM), t, *T1_PULSE))
+    return out
+
+
+def block_scene(nx: int = 10, ny: int = 10, D: float = 0.01, solver: dict | None = None, **extra) -> dict:
+    """A free square-lattice block of nx x ny particles, steel-like elastic, as a scene dictionary."""
+    scene = {
+        "materials": {"m": {"model": "elastic", "E": 2e11, "nu": 0.3, "density": 7850.0}},
+        "bodies": {"b": {"origin": [0.0, 0.0], "size": [nx * D, ny * D], "spacing": D, "thickness": 0.1,
+                         "material": "m"}},
+        "solver": {"t_end": 1e-4, **(solver or {})},
+    }
+    scene.update(extra)
+    return scene

@@ -1,0 +1,82 @@
+"""Output files: history.csv, summary.json, frames.pvd + VTU read back as ParaView would (pyvista)."""
+import json
+import os
+import signal
+import threading
+
+import numpy as np
+import pyvista as pv
+import pytest
+
+from particle.cli import main
+from particle.output import read_history
+from particle.run import simulate
+from particle.scene import load_scene
+from conftest import T1
+
+QUICK = ["bodies.beam.spacing=0.04", "solver.t_end=0.004", "output.frames_every=200", "output.history_every=5"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("t1")
+    args = ["run", str(T1), "--out", str(out), "--quiet"]
+    for o in QUICK:
+        args += ["--set", o]
+    assert main(args) == 0
+    return out
+
+
+def test_history_has_t_and_every_probe_with_units(run_dir):
+    text = (run_dir / "history.csv").read_text().splitlines()
+    assert text[0].startswith("# units: t=s, load_point_v=m")
+    df = read_history(run_dir / "history.csv")
+    scene = load_scene(T1)
+    assert list(df.columns) == ["t", *scene.probes]
+    assert df["t"].iloc[-1] == pytest.approx(0.004)
+    assert np.all(np.isfinite(df.to_numpy()))
+    assert df["load_point_v"].min() < 0          # the beam moves down under the pulse
+
+
+def test_summary_is_complete_and_names_the_model_choices(run_dir):
+    s = json.loads((run_dir / "summary.json").read_text())
+    assert s["status"] == "complete" and s["reason"] is None
+    assert s["counts"]["particles"] == 200
+    assert s["steps"] == s["steps_done"] - 1 or s["steps_done"] >= s["steps"]
+    assert s["choices"]["moment_arm"].startswith("r0/2")
+    assert s["probes"]["load_point_v"]["unit"] == "m"
+    assert s["energy"]["max_rel_error"] < 0.005
+
+
+def test_frames_read_back_with_pyvista(run_dir):
+    series = pv.get_reader(str(run_dir / "frames.pvd"))
+    assert len(series.time_values) >= 2
+    series.set_active_time_value(series.time_values[-1])
+    mesh = series.read()[0]
+    for name in ("displacement", "velocity", "rotation", "stress_xx"):
+        assert name in mesh.point_data
+    assert "normal_stress" in mesh.cell_data and "shear_stress" in mesh.cell_data
+    files = sorted((run_dir / "frames").glob("*.vtu"))
+    assert len(files) == len(series.time_values)
+    for f in files:
+        m = pv.read(f)
+        assert m.n_points == 200 and np.all(np.isfinite(m.point_data["displacement"]))
+    assert not list(run_dir.rglob("*.tmp*"))     # nothing half-written is left behind
+
+
+def test_info_prints_sizes_and_estimate(capsys):
+    assert main(["info", str(T1)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["particles"] == 800 and info["steps"] > 1000 and info["estimated_run_time_s"] > 0
+
+
+def test_interrupted_run_flushes_history_and_summary(tmp_path):
+    scene = load_scene(T1, ["solver.t_end=10.0"])
+    timer = threading.Timer(2.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    res = simulate(scene, tmp_path, progress=False)
+    timer.cancel()
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "interrupted" and "interrupted" in s["reason"]
+    df = read_history(tmp_path / "history.csv")
+    assert 0 < df["t"].iloc[-1] < 10.0 and len(df) == len(res.t)

@@ -1,0 +1,93 @@
+"""T1, the elastic steel beam (paper §3.1-3.2), against the series solution (SPEC §6)."""
+import functools
+
+import numpy as np
+import pytest
+
+from particle.integrate import Stepper, run_steps
+from particle.model import build_model
+from particle.run import simulate
+from particle.scene import load_scene, parse_scene
+from particle.timestep import stable_dt
+from conftest import T1, block_scene, peak_and_period
+
+SPACING = {200: 0.04, 800: 0.02, 3200: 0.01}
+
+
+@functools.lru_cache(maxsize=None)
+def t1(n: int = 800, *overrides: str):
+    scene = load_scene(T1, [f"bodies.beam.spacing={SPACING[n]}", "output.history_every=1", *overrides])
+    res = simulate(scene, progress=False)
+    assert res.summary["status"] == "complete"
+    return res
+
+
+def measured(res):
+    return peak_and_period(res.t, -res.columns["load_point_v"])
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("n, tol", [(800, 0.015), (200, 0.03)])
+def test_t1_peak_and_period_against_timoshenko(n, tol, t1_series):
+    # issue 2 targets: 1.5 % (800) and 3 % (200); the lattice error is O(D) from the support sitting
+    # at the end particle's centre (span 3.2 m - D), well inside these bounds at both resolutions
+    pk, tp, T = measured(t1(n))
+    pk_ref, tp_ref, T_ref = t1_series["timoshenko"]
+    print(f"N={n}: peak {pk * 1e3:.3f} mm ({pk / pk_ref - 1:+.2%}), period {T * 1e3:.3f} ms ({T / T_ref - 1:+.2%})")
+    assert abs(pk / pk_ref - 1) < tol
+    assert abs(T / T_ref - 1) < tol
+
+
+@pytest.mark.validation
+def test_boundary_treatment_brings_the_result_closer_to_the_series(t1_series):
+    # paper Fig. 13: without the treatment the peak is far too small and the period too short
+    pk_ref, _, T_ref = t1_series["timoshenko"]
+    on, off = measured(t1(200)), measured(t1(200, 'solver.boundary="none"'))
+    ratio = off[0] / on[0]
+    print(f"peak without / with treatment = {ratio:.3f}; periods {off[2] * 1e3:.2f} / {on[2] * 1e3:.2f} ms")
+    assert abs(on[0] / pk_ref - 1) < abs(off[0] / pk_ref - 1)
+    assert abs(on[2] / T_ref - 1) < abs(off[2] / T_ref - 1)
+    assert off[0] < on[0] and off[2] < on[2]
+
+
+@pytest.mark.validation
+@pytest.mark.slow
+def test_beta4_is_softer_and_the_excess_shrinks_with_refinement():
+    # paper Fig. 15-16: larger beta -> larger amplitude, longer period; the effect shrinks with more particles
+    excess = []
+    for n in (200, 800, 3200):
+        b1, b4 = measured(t1(n)), measured(t1(n, "solver.beta=4"))
+        excess.append(b4[0] / b1[0] - 1)
+        assert b4[2] > b1[2]
+    print("beta=4 peak excess over beta=1:", [f"{e:+.2%}" for e in excess])
+    assert all(e > 0 for e in excess)
+    assert excess[0] > excess[1] > excess[2]
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("overrides", [(), ("solver.beta=4",), ('solver.kinematics="corotational"',)])
+def test_elastic_energy_balance(overrides):
+    # central differences conserve a shadow energy: |KE + SE - W| / W stays O((w dt)^2) small, < 0.5 %
+    res = t1(800, *overrides)
+    assert res.summary["energy"]["max_rel_error"] < 0.005
+
+
+@pytest.mark.validation
+def test_wave_front_speed_in_a_particle_row():
+    # a row of particles under an end step load carries a bar wave at c = sqrt(E / rho); the front
+    # (half of the plateau velocity sigma / (rho c)) must sit at c t within two spacings
+    D, n = 0.01, 400
+    scene = block_scene(nx=n, ny=1, D=D, solver={"t_end": 0.5 * n * D / np.sqrt(2e11 / 7850)})
+    sigma = 1e6
+    scene["loads"] = {"push": {"select": {"edge": "left"}, "force": sigma * D * 0.1, "direction": [1.0, 0.0],
+                               "history": {"kind": "constant"}}}
+    model = build_model(parse_scene(scene))
+    c = np.sqrt(2e11 / 7850)
+    dt, _ = stable_dt(model)
+    steps = int(0.5 * n * D / c / dt)
+    last = {}
+    run_steps(Stepper(model, dt), steps, steps, lambda s: last.update(s=s), progress_every=0)
+    vx = last["s"].V[:, 0]
+    plateau = sigma / (7850 * c)
+    front = model.particles.x[np.flatnonzero(vx > 0.5 * plateau).max(), 0]
+    assert abs(front - c * last["s"].t) < 2 * D
