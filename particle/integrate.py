@@ -45,8 +45,11 @@ class Stepper:
         self.inv = 1.0 / m.particles.inertia
         self.free = np.ones_like(self.U)
         self.free.ravel()[m.fixed] = 0.0
-        self.load_dofs = np.unique(np.concatenate(m.loads.dofs)) if m.loads.dofs else np.zeros(0, np.int64)
+        moving = m.fixed[m.v0.ravel()[m.fixed] != 0.0]
+        self.moving = moving
+        self.load_dofs = np.unique(np.concatenate([*m.loads.dofs, moving])).astype(np.int64)
         self.load_pos = [np.searchsorted(self.load_dofs, d) for d in m.loads.dofs]
+        self.moving_pos = np.searchsorted(self.load_dofs, moving)
         if self.f_prev is None:
             self.f_prev = np.zeros(len(self.load_dofs))
             self.u_prev = np.zeros(len(self.load_dofs))
@@ -57,6 +60,8 @@ class Stepper:
         F.fill(0.0)
         strain, dissipated = m.internal_forces(self.U, F)
         fl = np.zeros(len(self.load_dofs))
+        if len(self.moving):                          # reactions of supports moving at a set velocity
+            fl[self.moving_pos] = -F.ravel()[self.moving]
         for pos, base, h in zip(self.load_pos, m.loads.base, m.loads.history):
             fl[pos] += h(t) * base
         F.ravel()[self.load_dofs] += fl

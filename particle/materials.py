@@ -64,6 +64,75 @@ def plastic_energy(b, sn, tau, par, st):
     return 0.5 * (sn * sn / par[b, 0] + (tau * tau / par[b, 1] if par[b, 1] > 0 else 0.0)), st[b, 2]
 
 
+@nb.njit(cache=True, inline="always")
+def _envelope(k, E, ft, Es):
+    """Tensile envelope of the normal concrete spring at the largest strain k: linear to ft, then
+    linear softening with slope Es down to zero. Returns (stress, work under the envelope up to k)."""
+    et = ft / E
+    if k <= et:
+        return E * k, 0.5 * E * k * k
+    eu = et + ft / Es
+    if k >= eu:
+        return 0.0, 0.5 * ft * eu
+    d = k - et
+    return ft - Es * d, 0.5 * ft * et + ft * d - 0.5 * Es * d * d
+
+
+@nb.njit(cache=True, inline="always")
+def concrete_stress(b, eps, gam, par, st):
+    """Concrete springs (paper Fig. 28). par = (E, G, ft, fc, Es, c, tan phi, c_residual).
+
+    Normal: elastic-perfectly plastic in compression (fc, strain state st0); in tension linear to ft,
+    then linear softening (slope Es) to zero, unloading secant to the origin (damage: st1 = largest
+    tensile strain); a fully opened spring carries no tension but closes again in compression.
+    Shear: Mohr-Coulomb  |tau| <= max(c - sigma tan phi, 0), perfectly plastic (st2 = plastic shear);
+    after the first failure (st3 = 1) the cohesion drops to c_residual. st4 = plastic work density.
+    """
+    E, G = par[b, 0], par[b, 1]
+    ee = eps - st[b, 0]
+    if ee >= 0.0:
+        if ee > st[b, 1]:
+            st[b, 1] = ee
+        k = st[b, 1]
+        env, _ = _envelope(k, E, par[b, 2], par[b, 4])
+        s = env / k * ee if k > 0.0 else 0.0
+    else:
+        s = E * ee
+        if s < -par[b, 3]:
+            dp = (s + par[b, 3]) / E
+            st[b, 0] += dp
+            st[b, 4] -= par[b, 3] * dp
+            s = -par[b, 3]
+    c = par[b, 7] if st[b, 3] > 0.0 else par[b, 5]
+    lim = c - s * par[b, 6]
+    if lim < 0.0:
+        lim = 0.0
+    t = G * (gam - st[b, 2])
+    if t > lim or t < -lim:
+        sign = 1.0 if t > 0.0 else -1.0
+        dp = (t - sign * lim) / G
+        st[b, 2] += dp
+        st[b, 4] += lim * abs(dp)
+        st[b, 3] = 1.0
+        t = sign * lim
+    return s, t
+
+
+@nb.njit(cache=True, inline="always")
+def concrete_energy(b, sn, tau, par, st):
+    """Stored: 1/2 sn^2 / E_secant (tension) or / E, plus 1/2 tau^2 / G. Dissipated: plastic work plus
+    the tensile work released, W_envelope(k) - 1/2 sigma_env(k) k."""
+    E = par[b, 0]
+    env, work = _envelope(st[b, 1], E, par[b, 2], par[b, 4])
+    if sn > 0.0:
+        stored = 0.5 * sn * sn * st[b, 1] / env if env > 0.0 else 0.0
+    else:
+        stored = 0.5 * sn * sn / E
+    if par[b, 1] > 0.0:
+        stored += 0.5 * tau * tau / par[b, 1]
+    return stored, st[b, 4] + work - 0.5 * env * st[b, 1]
+
+
 @dataclass(frozen=True)
 class Law:
     """A spring law: compiled stress and energy functions, its parameter builder, its state size."""
@@ -85,11 +154,32 @@ def _plastic_params(m: Material, shear_factor: float) -> list[float]:
     return [m.E, shear_factor * m.G, sy, sy, ty]
 
 
+def _concrete_params(m: Material, shear_factor: float) -> list[float]:
+    p = m.params
+    return [m.E, shear_factor * m.G, p["tensile_strength"], p["compressive_strength"], p["softening_modulus"],
+            p["cohesion"], np.tan(np.radians(p["friction_angle"])), p["residual_cohesion"]]
+
+
+def _composite_params(m: Material, shear_factor: float) -> list[float]:
+    p = m.params
+    ty = p["shear_yield_stress"] or min(p["tensile_yield"], p["compressive_yield"]) / np.sqrt(3.0)
+    return [m.E, shear_factor * m.G, p["tensile_yield"], p["compressive_yield"], ty]
+
+
 LAWS: dict[str, Law] = {
     "elastic": Law("elastic", elastic_stress, elastic_energy, 0, _elastic_params),
     "elastoplastic": Law("elastoplastic", plastic_stress, plastic_energy, 3, _plastic_params,
                          ("plastic_strain", "plastic_shear", "dissipated")),
+    "composite": Law("composite", plastic_stress, plastic_energy, 3, _composite_params,
+                     ("plastic_strain", "plastic_shear", "dissipated")),
+    "concrete": Law("concrete", concrete_stress, concrete_energy, 5, _concrete_params,
+                    ("compressive_plastic_strain", "max_tensile_strain", "plastic_shear", "shear_failed",
+                     "plastic_work")),
 }
+
+# Columns of `par` that are strengths (scaled by a scene's `weaken` lines) and the softening modulus.
+STRENGTH_COLUMNS = {"elastic": (), "elastoplastic": (2, 3, 4), "composite": (2, 3, 4), "concrete": (2, 3, 5, 7)}
+SOFTENING_COLUMN = {"concrete": 4}
 
 
 def law_of(m: Material) -> Law:

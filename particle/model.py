@@ -11,8 +11,8 @@ import numpy as np
 from . import kernels
 from .bonds import Bonds, build_bonds
 from .lattice import Particles, build_particles
-from .materials import LAWS, Law, pair_params
-from .scene import History, Scene
+from .materials import LAWS, SOFTENING_COLUMN, STRENGTH_COLUMNS, Law, pair_params
+from .scene import History, Scene, SceneError
 from .selection import select
 
 BOND_FIELDS = ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "ki", "kj")
@@ -30,8 +30,10 @@ class BondGroup:
     tau: np.ndarray
 
     def args(self) -> tuple:
-        a = self.arrays
-        return tuple(a[k] for k in BOND_FIELDS)
+        """The bond arrays in kernel order (built once)."""
+        if not hasattr(self, "_args"):
+            self._args = tuple(self.arrays[k] for k in BOND_FIELDS)
+        return self._args
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,7 @@ class Model:
     particles: Particles
     bonds: Bonds
     groups: list[BondGroup]
-    fixed: np.ndarray                 # flat dof indices held at zero
+    fixed: np.ndarray                 # flat dof indices held (at zero or at a prescribed velocity)
     loads: LoadSet
     v0: np.ndarray                    # (N, 3) initial velocity
     area: float                       # spring cross-section A = D b
@@ -110,6 +112,11 @@ def build_model(scene: Scene) -> Model:
         idx, _ = select(scene, p, iv.select, f"initial_velocity.{name}.select")
         v0[idx, 0], v0[idx, 1] = iv.value
     v0.ravel()[fixed] = 0.0
+    for name, s in scene.supports.items():
+        idx, _ = select(scene, p, s.select, f"supports.{name}.select")
+        for k, comp in enumerate("xy"):
+            if comp in s.dofs:
+                v0[idx, k] = s.velocity[k]
     sol = scene.solver
     choices = {
         "method": sol.method, "beta": sol.beta, "weight": sol.weight, "radius_factor": sol.radius_factor,
@@ -142,9 +149,46 @@ def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
         for code, par in items:
             table[code, :len(par)] = par
         arrays = {k: np.ascontiguousarray(v) for k, v in b.take(idx).items()}
-        groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(table[pair_code[idx]]),
+        par = table[pair_code[idx]]
+        _weaken(scene, p, b, idx, par, STRENGTH_COLUMNS[name])
+        if name in SOFTENING_COLUMN:
+            _crack_band(scene, mats, mi[idx], mj[idx], b.r0[idx], par, SOFTENING_COLUMN[name])
+        groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(par),
                                 np.zeros((len(idx), law.n_state)), np.zeros(len(idx)), np.zeros(len(idx))))
     return groups
+
+
+def crossing(p: Particles, b: Bonds, idx: np.ndarray, axis: str, at: float) -> np.ndarray:
+    """Mask of the bonds `idx` whose segment crosses the line axis = at."""
+    k = 0 if axis == "x" else 1
+    a = p.x[b.i[idx], k]
+    e = a + b.r0[idx] * (b.ex[idx] if k == 0 else b.ey[idx])
+    return (np.minimum(a, e) < at) & (np.maximum(a, e) > at)
+
+
+def _weaken(scene: Scene, p: Particles, b: Bonds, idx: np.ndarray, par: np.ndarray, cols) -> None:
+    for w in scene.weaken.values():
+        hit = crossing(p, b, idx, w.axis, w.at)
+        for c in cols:
+            par[hit, c] *= w.factor
+
+
+def _crack_band(scene: Scene, mats, mi, mj, r0, par, col) -> None:
+    """Crack band (Bazant & Oh 1983): scale the softening slope of each spring so that its fracture
+    energy per unit area, 1/2 ft^2 (1/E + 1/Es) r0, equals that of a band of width h:
+    1/Es_b = (h / r0)(1/E + 1/Es) - 1/E."""
+    for k, m in enumerate(mats):
+        h = m.params.get("crack_band_length", 0.0)
+        if m.model != "concrete" or h <= 0:
+            continue
+        sel = (mi == k) | (mj == k)
+        E, Es = m.E, m.params["softening_modulus"]
+        inv = (h / r0[sel]) * (1 / E + 1 / Es) - 1 / E
+        if np.any(inv <= 0):
+            raise SceneError(f"materials.{m.name}.crack_band_length", h,
+                             f"is too short for springs of length {r0[sel].max():.4g} m (snap-back); must be > "
+                             f"{r0[sel].max() / (1 + E / Es):.4g} m")
+        par[sel, col] = 1.0 / inv
 
 
 def _fixed_dofs(scene: Scene, p: Particles) -> np.ndarray:

@@ -27,14 +27,17 @@ PROBE_KINDS = ("displacement", "velocity", "rotation", "bond_stress", "bond_stra
 ENERGY_TERMS = ("kinetic", "strain", "dissipated", "external", "error")
 EDGES = ("top", "bottom", "left", "right")
 
-# Material models and their parameters: name -> (required, optional-with-default).
+DERIVED = "derived"
+# Material models and their parameters: name -> default (None = required; DERIVED = computed).
 MATERIAL_MODELS: dict[str, dict[str, Any]] = {
     "elastic": {},
     "elastoplastic": {"yield_stress": None, "shear_yield_stress": 0.0},
-    "concrete": {"compressive_strength": None, "tensile_strength": None,
-                 "softening_modulus": None, "cohesion": 0.0, "friction_angle": 37.0,
-                 "residual_shear": 0.0},
+    "concrete": {"compressive_strength": None, "tensile_strength": None, "softening_modulus": None,
+                 "cohesion": DERIVED, "friction_angle": DERIVED, "residual_cohesion": 0.0,
+                 "crack_band_length": 0.0},
 }
+COMPOSITE_KEYS = ("model", "concrete", "steel", "bar_area", "E", "nu", "density", "tensile_yield",
+                  "compressive_yield", "shear_yield_stress")
 
 
 @dataclass(frozen=True)
@@ -80,10 +83,21 @@ class Selection:
 
 @dataclass(frozen=True)
 class Support:
+    """Held dofs; with `velocity` [m/s] the held translations move at that constant velocity."""
     name: str
     kind: str
     dofs: tuple[str, ...]
     select: Selection
+    velocity: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Weaken:
+    """Strengths of the springs crossing the line `axis` = `at` are multiplied by `factor`."""
+    name: str
+    axis: str
+    at: float
+    factor: float
 
 
 @dataclass(frozen=True)
@@ -181,6 +195,7 @@ class Scene:
     supports: dict[str, Support]
     symmetry: dict[str, Symmetry]
     loads: dict[str, Load]
+    weaken: dict[str, Weaken]
     initial_velocity: dict[str, InitialVelocity]
     probes: dict[str, Probe]
     solver: Solver
@@ -200,7 +215,7 @@ class Scene:
         return hashlib.sha256(json.dumps(self.raw, sort_keys=True).encode()).hexdigest()[:16]
 
 
-TOP_KEYS = ("title", "units", "materials", "bodies", "supports", "symmetry", "loads",
+TOP_KEYS = ("title", "units", "materials", "bodies", "supports", "symmetry", "loads", "weaken",
             "initial_velocity", "probes", "solver", "output")
 
 
@@ -247,16 +262,20 @@ def parse_scene(raw: Any) -> Scene:
     materials = {n: _material(n, m) for n, m in _named(raw, "materials", required=True).items()}
     bodies = {n: _body(n, b, materials) for n, b in _named(raw, "bodies", required=True).items()}
     _check_bodies(bodies)
+    for n, m in list(materials.items()):
+        if m.model == "composite":
+            materials[n] = _composite(n, raw["materials"][n], materials, bodies)
     box = _bounding_box(bodies)
     solver = _solver(S.table(raw.get("solver", {}), "solver"))
     symmetry = {n: _symmetry(n, s, box) for n, s in _named(raw, "symmetry").items()}
     supports = {n: _support(n, s, box, bodies) for n, s in _named(raw, "supports").items()}
     loads = {n: _load(n, l, box, bodies) for n, l in _named(raw, "loads").items()}
+    weaken = {n: _weaken(n, w, box) for n, w in _named(raw, "weaken").items()}
     vel = {n: _initial_velocity(n, v, box, bodies) for n, v in _named(raw, "initial_velocity").items()}
     probes = {n: _probe(n, p, box) for n, p in _named(raw, "probes").items()}
     output = _output(S.table(raw.get("output", {}), "output"))
     title = S.string(raw, "title", "", "untitled")
-    return Scene(title, materials, bodies, supports, symmetry, loads, vel, probes, solver, output, raw)
+    return Scene(title, materials, bodies, supports, symmetry, loads, weaken, vel, probes, solver, output, raw)
 
 
 def _named(raw: dict, key: str, required: bool = False) -> dict:
@@ -274,8 +293,12 @@ def _named(raw: dict, key: str, required: bool = False) -> dict:
 
 
 def _material(name: str, d: dict) -> Material:
+    """Concrete defaults (Mohr-Coulomb fitted through the uniaxial strengths, Chen 1982):
+    cohesion c = sqrt(fc ft) / 2, friction angle phi = asin((fc - ft) / (fc + ft))."""
     p = f"materials.{name}"
-    model = S.choice(d, "model", p, tuple(MATERIAL_MODELS), "elastic")
+    model = S.choice(d, "model", p, (*MATERIAL_MODELS, "composite"), "elastic")
+    if model == "composite":
+        return Material(name, model, 1.0, 0.0, 1.0, {})          # resolved by _composite once bodies are known
     extra = MATERIAL_MODELS[model]
     S.keys(d, ("model", "E", "nu", "density", *extra), p)
     E = S.number(d, "E", p, lo=0.0, lo_open=True)
@@ -285,9 +308,45 @@ def _material(name: str, d: dict) -> Material:
     for k, default in extra.items():
         if default is None:
             params[k] = S.number(d, k, p, lo=0.0, lo_open=True)
-        else:
-            params[k] = S.number(d, k, p, default, lo=0.0, hi=89.0 if k == "friction_angle" else None)
+        elif default is not DERIVED:
+            params[k] = S.number(d, k, p, default, lo=0.0)
+    if model == "concrete":
+        fc, ft = params["compressive_strength"], params["tensile_strength"]
+        params["cohesion"] = S.number(d, "cohesion", p, 0.5 * math.sqrt(fc * ft), lo=0.0)
+        params["friction_angle"] = S.number(d, "friction_angle", p, math.degrees(math.asin((fc - ft) / (fc + ft))),
+                                            lo=0.0, hi=89.0)
     return Material(name, model, E, nu, rho, params)
+
+
+def _composite(name: str, d: dict, materials: dict[str, Material], bodies: dict[str, Body]) -> Material:
+    """Steel-concrete composite particle (paper eq. 11-12): area-weighted density, moduli and yield
+    stresses over the particle's cross-section A = D b, of which `bar_area` is steel."""
+    p = f"materials.{name}"
+    S.keys(d, COMPOSITE_KEYS, p)
+    c_name, s_name = S.string(d, "concrete", p), S.string(d, "steel", p)
+    for key, n, model in (("concrete", c_name, "concrete"), ("steel", s_name, "elastoplastic")):
+        if n not in materials or materials[n].model != model:
+            raise SceneError(f"{p}.{key}", n, f"must name a material with model = '{model}'")
+    con, st = materials[c_name], materials[s_name]
+    users = [b for b in bodies.values() if b.material == name]
+    area = (users[0].spacing if users else next(iter(bodies.values())).spacing) * next(iter(bodies.values())).thickness
+    a_s = S.number(d, "bar_area", p, lo=0.0, lo_open=True, hi=area)
+    a_c = area - a_s
+
+    def mix(vc: float, vs: float) -> float:
+        return (vc * a_c + vs * a_s) / area
+    fy = st.params["yield_stress"]
+    params = {
+        "tensile_yield": S.number(d, "tensile_yield", p, mix(con.params["tensile_strength"], fy), lo=0.0, lo_open=True),
+        "compressive_yield": S.number(d, "compressive_yield", p, mix(con.params["compressive_strength"], fy),
+                                      lo=0.0, lo_open=True),
+        "shear_yield_stress": S.number(d, "shear_yield_stress", p, 0.0, lo=0.0),
+        "bar_area": a_s, "particle_area": area,
+    }
+    return Material(name, "composite",
+                    S.number(d, "E", p, mix(con.E, st.E), lo=0.0, lo_open=True),
+                    S.number(d, "nu", p, mix(con.nu, st.nu), lo=0.0, hi=0.499),
+                    S.number(d, "density", p, mix(con.density, st.density), lo=0.0, lo_open=True), params)
 
 
 def _body(name: str, d: dict, materials: dict[str, Material]) -> Body:
@@ -375,7 +434,7 @@ def _selection(d: Any, p: str, box, bodies: dict[str, Body]) -> Selection:
 
 def _support(name: str, d: dict, box, bodies) -> Support:
     p = f"supports.{name}"
-    S.keys(d, ("kind", "select", "fix"), p)
+    S.keys(d, ("kind", "select", "fix", "velocity"), p)
     kind = S.choice(d, "kind", p, tuple(SUPPORT_KINDS))
     dofs = SUPPORT_KINDS[kind]
     if kind == "roller":
@@ -384,7 +443,26 @@ def _support(name: str, d: dict, box, bodies) -> Support:
         raise SceneError(f"{p}.fix", d["fix"], "is only for kind = 'roller'")
     if "select" not in d:
         raise SceneError(f"{p}.select", None, "is required")
-    return Support(name, kind, dofs, _selection(d["select"], f"{p}.select", box, bodies))
+    velocity = S.vector(d, "velocity", p, 2, (0.0, 0.0))
+    for k, comp in enumerate("xy"):
+        if velocity[k] != 0.0 and comp not in dofs:
+            raise SceneError(f"{p}.velocity", list(velocity), f"moves the {comp} dof, which this support does not hold")
+    return Support(name, kind, dofs, _selection(d["select"], f"{p}.select", box, bodies), velocity)
+
+
+def _weaken(name: str, d: dict, box) -> Weaken:
+    p = f"weaken.{name}"
+    S.keys(d, ("line", "factor"), p)
+    line = S.table(d["line"] if "line" in d else _missing(f"{p}.line"), f"{p}.line")
+    S.keys(line, ("x", "y"), f"{p}.line")
+    if len(line) != 1:
+        raise SceneError(f"{p}.line", line, "must give exactly one of x = value or y = value")
+    axis = next(iter(line))
+    at = S.number(line, axis, f"{p}.line")
+    k = 0 if axis == "x" else 1
+    if not box[k] < at < box[k + 2]:
+        raise SceneError(f"{p}.line.{axis}", at, f"must cut the bodies: strictly between {box[k]:g} and {box[k + 2]:g}")
+    return Weaken(name, axis, at, S.number(d, "factor", p, lo=0.0, hi=1.0))
 
 
 def _symmetry(name: str, d: dict, box) -> Symmetry:
