@@ -86,7 +86,9 @@ def concrete_stress(b, eps, gam, par, st):
     then linear softening (slope Es) to zero, unloading secant to the origin (damage: st1 = largest
     tensile strain); a fully opened spring carries no tension but closes again in compression.
     Shear: Mohr-Coulomb  |tau| <= max(c - sigma tan phi, 0), perfectly plastic (st2 = plastic shear);
-    after the first failure (st3 = 1) the cohesion drops to c_residual. st4 = plastic work density.
+    after the first failure (st3 = 1) the cohesion drops to c_residual. st4 = plastic work density,
+    st5 = last shear stress. As the limit moves with sigma, the shear dissipation is booked as the work
+    in minus the change of stored energy, (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit).
     """
     E, G = par[b, 0], par[b, 1]
     ee = eps - st[b, 0]
@@ -110,11 +112,11 @@ def concrete_stress(b, eps, gam, par, st):
     t = G * (gam - st[b, 2])
     if t > lim or t < -lim:
         sign = 1.0 if t > 0.0 else -1.0
-        dp = (t - sign * lim) / G
-        st[b, 2] += dp
-        st[b, 4] += lim * abs(dp)
+        st[b, 2] += (t - sign * lim) / G
+        st[b, 4] += 0.5 * (st[b, 5] + sign * lim) * (t - sign * lim) / G
         st[b, 3] = 1.0
         t = sign * lim
+    st[b, 5] = t
     return s, t
 
 
@@ -172,9 +174,9 @@ LAWS: dict[str, Law] = {
                          ("plastic_strain", "plastic_shear", "dissipated")),
     "composite": Law("composite", plastic_stress, plastic_energy, 3, _composite_params,
                      ("plastic_strain", "plastic_shear", "dissipated")),
-    "concrete": Law("concrete", concrete_stress, concrete_energy, 5, _concrete_params,
+    "concrete": Law("concrete", concrete_stress, concrete_energy, 6, _concrete_params,
                     ("compressive_plastic_strain", "max_tensile_strain", "plastic_shear", "shear_failed",
-                     "plastic_work")),
+                     "plastic_work", "shear_stress")),
 }
 
 # Columns of `par` that are strengths (scaled by a scene's `weaken` lines) and the softening modulus.

@@ -573,7 +573,7 @@ def _solver(d: dict) -> Solver:
     dt = S.number(d, "dt", p, None, lo=0.0, lo_open=True)
     return Solver(
         method=S.choice(d, "method", p, METHODS, "pm"),
-        beta=S.number(d, "beta", p, 1.0, lo=1.0, hi=16.0),
+        beta=S.number(d, "beta", p, 1.0, lo=1.0, hi=100.0),
         weight=S.choice(d, "weight", p, WEIGHTS, "paper"),
         radius_factor=S.number(d, "radius_factor", p, 1.0, lo=1.0, hi=2.0),
         boundary=S.choice(d, "boundary", p, BOUNDARY, "ghost"),
