@@ -139,6 +139,8 @@ def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
     laws: dict[str, list] = {}
     for code in np.unique(pair_code):
         law, par = pair_params(mats[code // len(mats)], mats[code % len(mats)], scene.solver.shear_factor)
+        if scene.solver.elastic:                      # an elastic analysis: initial moduli, no state
+            law, par = LAWS["elastic"], par[:2]
         laws.setdefault(law.name, []).append((code, par))
     groups = []
     for name, items in laws.items():

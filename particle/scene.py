@@ -33,7 +33,7 @@ MATERIAL_MODELS: dict[str, dict[str, Any]] = {
     "elastic": {},
     "elastoplastic": {"yield_stress": None, "shear_yield_stress": 0.0},
     "concrete": {"compressive_strength": None, "tensile_strength": None, "softening_modulus": None,
-                 "cohesion": DERIVED, "friction_angle": DERIVED, "residual_cohesion": 0.0,
+                 "cohesion": DERIVED, "friction_angle": DERIVED, "residual_cohesion": DERIVED,
                  "crack_band_length": 0.0},
 }
 COMPOSITE_KEYS = ("model", "concrete", "steel", "bar_area", "E", "nu", "density", "tensile_yield",
@@ -172,6 +172,7 @@ class Solver:
     boundary: str = "ghost"
     shear_factor: float = 1.0
     kinematics: str = "small"
+    elastic: bool = False
     safety: float = 0.8
     t_end: float = 0.04
     dt: float | None = None
@@ -294,7 +295,8 @@ def _named(raw: dict, key: str, required: bool = False) -> dict:
 
 def _material(name: str, d: dict) -> Material:
     """Concrete defaults (Mohr-Coulomb fitted through the uniaxial strengths, Chen 1982):
-    cohesion c = sqrt(fc ft) / 2, friction angle phi = asin((fc - ft) / (fc + ft))."""
+    cohesion c = sqrt(fc ft) / 2, friction angle phi = asin((fc - ft) / (fc + ft)); after the limit is
+    reached the spring slides at it (residual_cohesion = c; a lower value models cohesion loss)."""
     p = f"materials.{name}"
     model = S.choice(d, "model", p, (*MATERIAL_MODELS, "composite"), "elastic")
     if model == "composite":
@@ -315,12 +317,14 @@ def _material(name: str, d: dict) -> Material:
         params["cohesion"] = S.number(d, "cohesion", p, 0.5 * math.sqrt(fc * ft), lo=0.0)
         params["friction_angle"] = S.number(d, "friction_angle", p, math.degrees(math.asin((fc - ft) / (fc + ft))),
                                             lo=0.0, hi=89.0)
+        params["residual_cohesion"] = S.number(d, "residual_cohesion", p, params["cohesion"], lo=0.0)
     return Material(name, model, E, nu, rho, params)
 
 
 def _composite(name: str, d: dict, materials: dict[str, Material], bodies: dict[str, Body]) -> Material:
-    """Steel-concrete composite particle (paper eq. 11-12): area-weighted density, moduli and yield
-    stresses over the particle's cross-section A = D b, of which `bar_area` is steel."""
+    """Steel-concrete composite particles (paper eq. 11-12): area-weighted density, moduli and yield
+    stresses over the cross-section (depth x width) of the body that holds the bars, of which
+    `bar_area` is steel; for a one-row body that is the particle section A = D b of the paper."""
     p = f"materials.{name}"
     S.keys(d, COMPOSITE_KEYS, p)
     c_name, s_name = S.string(d, "concrete", p), S.string(d, "steel", p)
@@ -329,7 +333,10 @@ def _composite(name: str, d: dict, materials: dict[str, Material], bodies: dict[
             raise SceneError(f"{p}.{key}", n, f"must name a material with model = '{model}'")
     con, st = materials[c_name], materials[s_name]
     users = [b for b in bodies.values() if b.material == name]
-    area = (users[0].spacing if users else next(iter(bodies.values())).spacing) * next(iter(bodies.values())).thickness
+    if len({b.size[1] for b in users}) > 1:
+        raise SceneError(f"{p}.bar_area", d.get("bar_area"), "the bodies of one composite material must be equally deep")
+    ref = users[0] if users else next(iter(bodies.values()))
+    area = ref.size[1] * ref.thickness                 # the bars are smeared over the body's depth
     a_s = S.number(d, "bar_area", p, lo=0.0, lo_open=True, hi=area)
     a_c = area - a_s
 
@@ -341,7 +348,7 @@ def _composite(name: str, d: dict, materials: dict[str, Material], bodies: dict[
         "compressive_yield": S.number(d, "compressive_yield", p, mix(con.params["compressive_strength"], fy),
                                       lo=0.0, lo_open=True),
         "shear_yield_stress": S.number(d, "shear_yield_stress", p, 0.0, lo=0.0),
-        "bar_area": a_s, "particle_area": area,
+        "bar_area": a_s, "section_area": area,
     }
     return Material(name, "composite",
                     S.number(d, "E", p, mix(con.E, st.E), lo=0.0, lo_open=True),
@@ -579,6 +586,7 @@ def _solver(d: dict) -> Solver:
         boundary=S.choice(d, "boundary", p, BOUNDARY, "ghost"),
         shear_factor=S.number(d, "shear_factor", p, 1.0, lo=0.0, hi=4.0),
         kinematics=S.choice(d, "kinematics", p, KINEMATICS, "small"),
+        elastic=S.boolean(d, "elastic", p, False),
         safety=S.number(d, "safety", p, 0.8, lo=0.0, hi=1.0, lo_open=True),
         t_end=S.number(d, "t_end", p, lo=0.0, lo_open=True),
         dt=dt,

@@ -23,6 +23,7 @@ class Beam:
     nu: float
     rho: float
     kappa: float = 5.0 / 6.0
+    shear_scale: float = 1.0          # multiplies kappa G A (e.g. 1/2: the beta = 1 lattice's G/2)
 
     @property
     def A(self) -> float:
@@ -36,10 +37,58 @@ class Beam:
     def G(self) -> float:
         return self.E / (2.0 * (1.0 + self.nu))
 
+    @property
+    def EI(self) -> float:
+        return self.E * self.I
+
+    @property
+    def rhoA(self) -> float:
+        return self.rho * self.A
+
+    @property
+    def rhoI(self) -> float:
+        return self.rho * self.I
+
+    @property
+    def kGA(self) -> float:
+        return self.shear_scale * self.kappa * self.G * self.A
+
     def static_midspan(self, P: float, shear: bool = False) -> float:
         """P L^3 / 48 EI (+ P L / 4 kappa G A with shear)."""
-        d = P * self.L ** 3 / (48.0 * self.E * self.I)
-        return d + (P * self.L / (4.0 * self.kappa * self.G * self.A) if shear else 0.0)
+        d = P * self.L ** 3 / (48.0 * self.EI)
+        return d + (P * self.L / (4.0 * self.kGA) if shear else 0.0)
+
+
+@dataclass(frozen=True)
+class LayeredBeam(Beam):
+    """A section of horizontal layers (y0, y1, E, nu, rho) of width b (a transformed RC section):
+    EI about the elastic centroid, mass and rotary inertia per length, kappa G A from the layers."""
+    layers: tuple = ()
+
+    def _centroid(self) -> float:
+        return sum(E * (y1 - y0) * (y0 + y1) / 2 for y0, y1, E, _, _ in self.layers) / \
+            sum(E * (y1 - y0) for y0, y1, E, _, _ in self.layers)
+
+    def _second(self, w) -> float:
+        c = self._centroid()
+        return sum(w(E, nu, rho) * self.b * ((y1 - c) ** 3 - (y0 - c) ** 3) / 3 for y0, y1, E, nu, rho in self.layers)
+
+    @property
+    def EI(self) -> float:
+        return self._second(lambda E, nu, rho: E)
+
+    @property
+    def rhoI(self) -> float:
+        return self._second(lambda E, nu, rho: rho)
+
+    @property
+    def rhoA(self) -> float:
+        return sum(rho * (y1 - y0) * self.b for y0, y1, _, _, rho in self.layers)
+
+    @property
+    def kGA(self) -> float:
+        return self.shear_scale * self.kappa * sum(E / (2 * (1 + nu)) * (y1 - y0) * self.b
+                                                   for y0, y1, E, nu, _ in self.layers)
 
 
 @dataclass(frozen=True)
@@ -51,10 +100,10 @@ class Modes:
 
 def euler_bernoulli_modes(beam: Beam, tol: float = 1e-7, n_max: int = 2001) -> Modes:
     """Odd modes until the static gain of the next one is below tol of the sum."""
-    m = beam.rho * beam.A
+    m = beam.rhoA
     om, gain = [], []
     for n in range(1, n_max + 1, 2):
-        w = (n * np.pi) ** 2 * np.sqrt(beam.E * beam.I / (m * beam.L ** 4))
+        w = (n * np.pi) ** 2 * np.sqrt(beam.EI / (m * beam.L ** 4))
         g = 2.0 / (m * beam.L)            # f_n phi_n(L/2) with phi = sin(n pi x / L), sin^2(n pi/2) = 1
         om.append(w)
         gain.append(g)
@@ -65,8 +114,7 @@ def euler_bernoulli_modes(beam: Beam, tol: float = 1e-7, n_max: int = 2001) -> M
 
 def timoshenko_modes(beam: Beam, tol: float = 1e-7, n_max: int = 2001) -> Modes:
     """Both branches of each odd mode; gain = W^2 sin^2(kL/2) / (modal mass) per unit load."""
-    rhoA, rhoI = beam.rho * beam.A, beam.rho * beam.I
-    kGA, EI = beam.kappa * beam.G * beam.A, beam.E * beam.I
+    rhoA, rhoI, kGA, EI = beam.rhoA, beam.rhoI, beam.kGA, beam.EI
     om, gain = [], []
     for n in range(1, n_max + 1, 2):
         k = n * np.pi / beam.L
