@@ -20,8 +20,10 @@ def _parser() -> argparse.ArgumentParser:
                        help="override a scene field, e.g. solver.beta=4 (value parsed as TOML)")
         p.add_argument("--solver", choices=("pm", "dem", "fem"), help="override solver.method")
         if name == "run":
-            p.add_argument("--out", required=True, help="output folder")
+            p.add_argument("--out", help="output folder")
             p.add_argument("--quiet", action="store_true", help="no progress lines")
+            p.add_argument("--resume", metavar="DIR",
+                           help="continue the run in DIR from its last checkpoint (same scene and --set values)")
     return ap
 
 
@@ -33,14 +35,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "info":
             print(json.dumps(info(scene), indent=2))
             return 0
+        out = args.out or args.resume
+        if out is None:
+            raise SceneError("--out", None, "is required (or --resume DIR)")
         from .run import simulate
-        res = simulate(scene, args.out, progress=not args.quiet)
+        res = simulate(scene, out, progress=not args.quiet, resume=args.resume is not None)
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     s = res.summary
     print(f"{s['status']}: {s.get('steps_done', s.get('steps'))} steps, dt = {s['dt']:.4g} s, "
-          f"wall {s['wall_time_s']:.2f} s -> {args.out}")
+          f"wall {s['wall_time_s']:.2f} s -> {out}")
     if s["status"] != "complete":
         print(f"reason: {s['reason']}", file=sys.stderr)
         return 1

@@ -100,9 +100,11 @@ class Stepper:
 
 
 def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[State], None],
-              stop: Callable[[], bool] = lambda: False, progress_every: float = 5.0, label: str = "") -> str:
+              stop: Callable[[], bool] = lambda: False, progress_every: float = 5.0, label: str = "",
+              checkpoint: Callable[[Stepper], None] | None = None, checkpoint_every: int = 0) -> str:
     """Step through t_n, n = stepper.n .. n_steps; pass the state of every `every`-th step (and the
-    last) to `on_state`. Return 'complete' or 'interrupted'."""
+    last) to `on_state`; call `checkpoint` every `checkpoint_every` steps. Return 'complete' or
+    'interrupted'."""
     t0 = last = time.perf_counter()
     start = stepper.n
     while stepper.n <= n_steps:
@@ -111,6 +113,8 @@ def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[St
         state = stepper.step(stepper.n % every == 0 or stepper.n == n_steps)
         if state is not None:
             on_state(state)
+        if checkpoint is not None and stepper.n % checkpoint_every == 0 and stepper.n <= n_steps:
+            checkpoint(stepper)
         now = time.perf_counter()
         if progress_every and now - last >= progress_every:
             done = (stepper.n - start) / max(n_steps + 1 - start, 1)

@@ -12,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
+from . import checkpoint
 from .frames import frame_data
 from .integrate import Stepper, Unstable, run_steps
 from .model import Model, build_model
 from .output import FrameWriter, probe_peaks, write_history, write_summary
 from .probes import State, compile_probe
-from .scene import Scene
+from .scene import Scene, SceneError
 from .timestep import stable_dt
 
 
@@ -50,8 +51,12 @@ def _interruptible():
             signal.signal(s, h)
 
 
-def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = True) -> Result:
-    """Run the particle method (or its DEM variant) on a scene; write outputs if `out_dir` is given."""
+def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = True,
+             resume: bool = False) -> Result:
+    """Run the particle method (or its DEM variant) on a scene; write outputs if `out_dir` is given.
+
+    With `output.checkpoint_every` > 0 a checkpoint is written to out_dir every so many steps;
+    `resume` continues from the last one (same scene and overrides required)."""
     if scene.solver.method == "fem":
         from reference_fem.solve import simulate as fem_simulate
         return fem_simulate(scene, progress=progress) if out_dir is None else _fem_run(scene, out_dir, progress)
@@ -88,12 +93,30 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
             frames.write(s.t, *frame_data(model, s))
 
     stepper = Stepper(model, dt)
+    record = {"t": t_rec, "columns": rec, "energy": energy, "frames": frames.entries if frames else []}
+    if resume:
+        if out is None:
+            raise SceneError("--resume", None, "needs an output folder holding a checkpoint")
+        saved = checkpoint.load(out, stepper, scene.digest())
+        t_rec[:] = saved["t"]
+        for k in rec:
+            rec[k][:] = saved["columns"][k]
+        for k in energy:
+            energy[k][:] = saved["energy"][k]
+        if frames is not None:
+            frames.entries[:] = saved["frames"]
+    ck_every = scene.output.checkpoint_every if out is not None else 0
+    save = (lambda st: checkpoint.save(out, st, scene.digest(), record)) if ck_every else None
+    if out is not None:
+        write_summary(out / "summary.json", {"status": "running", "reason": "the run has not finished",
+                                             "scene": scene.title, "scene_digest": scene.digest()})
     status, reason = "complete", None
     t_run = time.perf_counter()
     with _interruptible() as flag:
         try:
             status = run_steps(stepper, n_steps, every, on_state, lambda: flag["stop"],
-                               scene.output.progress_every if progress else 0.0, label=f"[{scene.solver.method}] ")
+                               scene.output.progress_every if progress else 0.0, label=f"[{scene.solver.method}] ",
+                               checkpoint=save, checkpoint_every=ck_every)
             if status == "interrupted":
                 reason = f"interrupted by a signal at step {stepper.n} of {n_steps}"
         except Unstable as exc:
