@@ -58,8 +58,10 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
     With `output.checkpoint_every` > 0 a checkpoint is written to out_dir every so many steps;
     `resume` continues from the last one (same scene and overrides required)."""
     if scene.solver.method == "fem":
+        if resume:
+            raise SceneError("--resume", str(out_dir), "is not available for the FEM reference")
         from reference_fem.solve import simulate as fem_simulate
-        return fem_simulate(scene, progress=progress) if out_dir is None else _fem_run(scene, out_dir, progress)
+        return Result(*fem_simulate(scene, progress, None if out_dir is None else Path(out_dir)), model=None)
     t_setup = time.perf_counter()
     model = build_model(scene)
     dt, dt_crit = stable_dt(model)
@@ -130,12 +132,6 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
         write_history(out / "history.csv", t, columns, units)
         write_summary(out / "summary.json", summary)
     return Result(t, columns, units, summary, model)
-
-
-def _fem_run(scene: Scene, out_dir, progress: bool) -> Result:
-    from reference_fem.solve import run as fem_run, simulate as fem_simulate
-    fem_run(scene, Path(out_dir), progress=progress)
-    return fem_simulate(scene, progress=False)
 
 
 def energy_error(energy: dict[str, list[float]], threshold: float = 0.01) -> float:

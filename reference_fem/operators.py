@@ -35,7 +35,7 @@ def element_gradients(fm: FemMesh) -> np.ndarray:
 
 def element_values(fm: FemMesh) -> np.ndarray:
     """(n_el, n_qp, n_local) scalar shape function values."""
-    return np.stack([fm.basis.basis[j][0].value for j in range(fm.basis.Nbfun)], axis=-1)
+    return np.stack([np.asarray(fm.basis.basis[j][0]) for j in range(fm.basis.Nbfun)], axis=-1)
 
 
 def qp_weights(fm: FemMesh) -> np.ndarray:

@@ -6,6 +6,11 @@ free-vibration period in the record (between the last two up-crossings of the me
 found with hysteresis so that higher-mode ripple does not count as a crossing), iterated until
 the averaging window and the mean agree. Over a whole period the fundamental mode averages out
 exactly; higher modes average out approximately.
+
+"Last yielding": an undamped elastic-perfectly plastic beam keeps yielding a little in every cycle
+for a long time (reverse yielding of the outer fibres, with decaying increments; T2: still ~1e-3 of
+the plastic work per cycle after 0.2 s). So the last yielding is taken as the time after which the
+plastic work grows by less than `rtol` (default 1 %) of its final value.
 """
 from __future__ import annotations
 
@@ -59,7 +64,7 @@ def residual_displacement(t: np.ndarray, y: np.ndarray, t_last_yield: float | No
     return last_period(t, y, t_last_yield)[0]
 
 
-def last_yield_time(t: np.ndarray, dissipated: np.ndarray, rtol: float = 1e-6) -> float:
+def last_yield_time(t: np.ndarray, dissipated: np.ndarray, rtol: float = 1e-2) -> float:
     """First time after which the plastic work stays within rtol of its final value."""
     t, w = np.asarray(t, float), np.asarray(dissipated, float)
     below = np.flatnonzero(w < w[-1] * (1.0 - rtol))

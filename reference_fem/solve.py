@@ -150,7 +150,7 @@ def _integrate(scene: Scene, model: Model, progress: bool,
     du = np.zeros_like(u)
     sigma = np.zeros((len(w), ncomp))
     energy = dict(kinetic=0.0, strain=0.0, dissipated=0.0, external=0.0, error=0.0)
-    state = State(u, v, sigma, sigma, energy)
+    state = State(u, v, np.zeros_like(sigma), sigma, energy)
     fext_prev = _external(model, 0.0)
     every, fevery = scene.output.history_every, scene.output.frames_every
     t_rec, rows, wext_hist, err_hist = [], [], [], []
@@ -233,7 +233,8 @@ def _simulate(scene: Scene, progress: bool, out_dir: Path | None) -> tuple:
     if progress:
         print(f"[fem] {fm.element}: {fm.n_nodes} nodes, {fm.n_elements} elements, dt = {model.dt:.4g} s, "
               f"{model.steps} steps (setup {setup:.2f} s)", file=sys.stderr, flush=True)
-    t, columns, status, reason, n, wext, err, energy = _integrate(scene, model, progress, on_frame)
+    with np.errstate(over="ignore", invalid="ignore"):          # non-finite values abort the run instead
+        t, columns, status, reason, n, wext, err, energy = _integrate(scene, model, progress, on_frame)
     units = {name: p.unit for name, p in scene.probes.items()}
     summary: dict[str, Any] = {
         "status": status, "reason": reason, "solver": "fem", "element": fm.element, "scene": scene.title,
@@ -251,16 +252,27 @@ def _simulate(scene: Scene, progress: bool, out_dir: Path | None) -> tuple:
     return t, columns, units, summary
 
 
-def simulate(scene: Scene, progress: bool = True) -> tuple[np.ndarray, dict, dict, dict]:
-    """Run without writing: (t, columns {probe: values}, units {probe: unit}, summary)."""
-    return _simulate(scene, progress, None)
-
-
-def run(scene: Scene, out_dir: Path, progress: bool = True) -> dict:
-    """Run and write history.csv, summary.json (and frames.pvd + frames/*.vtu); returns the summary."""
+def simulate(scene: Scene, progress: bool = True, out_dir: Path | None = None) -> tuple[np.ndarray, dict, dict, dict]:
+    """Run the FEM reference; returns (t, columns, units, summary). With `out_dir`, also writes
+    history.csv, summary.json and frames.pvd + frames/*.vtu there."""
+    if out_dir is None:
+        return _simulate(scene, progress, None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t, columns, units, summary = _simulate(scene, progress, out_dir)
     write_history(out_dir / "history.csv", t, columns, units)
     write_summary(out_dir / "summary.json", summary)
-    return summary
+    return t, columns, units, summary
+
+
+def run(scene: Scene, out_dir: Path, progress: bool = True) -> dict:
+    """Run and write history.csv, summary.json (and frames.pvd + frames/*.vtu); returns the summary."""
+    return simulate(scene, progress, out_dir)[3]
+
+
+def info(scene: Scene) -> dict:
+    """Sizes, dt and steps of the FEM model of a scene, without running it."""
+    model = build_model(scene)
+    return {"scene": scene.title, "method": "fem", "element": scene.solver.fem_element,
+            "nodes": model.fm.n_nodes, "elements": model.fm.n_elements, "dofs": model.fm.n_dofs, "dt": model.dt,
+            "steps": model.steps, "omega_max": model.omega_max}
