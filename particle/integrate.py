@@ -50,6 +50,10 @@ class Stepper:
         self.load_dofs = np.unique(np.concatenate([*m.loads.dofs, moving])).astype(np.int64)
         self.load_pos = [np.searchsorted(self.load_dofs, d) for d in m.loads.dofs]
         self.moving_pos = np.searchsorted(self.load_dofs, moving)
+        self.base = np.zeros((len(m.loads.base), len(self.load_dofs)))
+        for k, (pos, base) in enumerate(zip(self.load_pos, m.loads.base)):
+            np.add.at(self.base[k], pos, base)
+        self.factors = np.zeros(len(m.loads.base))
         if self.f_prev is None:
             self.f_prev = np.zeros(len(self.load_dofs))
             self.u_prev = np.zeros(len(self.load_dofs))
@@ -59,15 +63,10 @@ class Stepper:
         m, F, t = self.model, self.F, self.n * self.dt
         F.fill(0.0)
         strain, dissipated = m.internal_forces(self.U, F)
-        fl = np.zeros(len(self.load_dofs))
-        if len(self.moving):                          # reactions of supports moving at a set velocity
-            fl[self.moving_pos] = -F.ravel()[self.moving]
-        for pos, base, h in zip(self.load_pos, m.loads.base, m.loads.history):
-            fl[pos] += h(t) * base
-        F.ravel()[self.load_dofs] += fl
-        ul = self.U.ravel()[self.load_dofs]
-        self.external += 0.5 * float(np.dot(self.f_prev + fl, ul - self.u_prev))
-        self.f_prev, self.u_prev = fl, ul.copy()
+        for k, h in enumerate(m.loads.history):
+            self.factors[k] = h(t)
+        self.external += kernels.external_forces(F.reshape(-1), self.U.reshape(-1), self.load_dofs, self.base,
+                                                 self.factors, self.moving_pos, self.f_prev, self.u_prev)
         first = self.n == 0
         if record:
             U_n, V_before = self.U.copy(), self.V.copy()

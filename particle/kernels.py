@@ -32,7 +32,7 @@ def bond_kernel(law, energy, corotational: bool = False):
 
 
 def _small(law, energy):
-    @nb.njit(cache=True, nogil=True)
+    @nb.njit(cache=True, nogil=True, error_model="numpy")
     def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
         stored = 0.0
         dissipated = 0.0
@@ -66,7 +66,7 @@ def _small(law, energy):
 
 
 def _corotational(law, energy):
-    @nb.njit(cache=True, nogil=True)
+    @nb.njit(cache=True, nogil=True, error_model="numpy")
     def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
         stored = 0.0
         dissipated = 0.0
@@ -102,7 +102,7 @@ def _corotational(law, energy):
     return kernel
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def advance(U, V, F, inv_inertia, free, dt, first):
     """Central differences (leapfrog): a = F/m on free dofs; V holds v(n - 1/2) on entry.
 
@@ -121,6 +121,27 @@ def advance(U, V, F, inv_inertia, free, dt, first):
             V[p, d] += dt * a
             U[p, d] += dt * V[p, d]
     return ke
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def external_forces(F, U, dofs, base, factors, moving_pos, f_prev, u_prev):
+    """Add the loads sum_k factors[k] base[k] on `dofs` into the flat F; the dofs at `moving_pos` are
+    supports moving at a set velocity, whose reaction -F_internal does work. Returns the work
+    increment 1/2 (f_prev + f) . (u - u_prev) (trapezoidal rule) and updates f_prev, u_prev."""
+    work = 0.0
+    for p in range(dofs.shape[0]):
+        f = 0.0
+        for k in range(factors.shape[0]):
+            f += factors[k] * base[k, p]
+        d = dofs[p]
+        for q in range(moving_pos.shape[0]):
+            if moving_pos[q] == p:
+                f -= F[d]
+        F[d] += f
+        work += 0.5 * (f_prev[p] + f) * (U[d] - u_prev[p])
+        f_prev[p] = f
+        u_prev[p] = U[d]
+    return work
 
 
 def forces_numpy(U: np.ndarray, g: dict, A: float, E: np.ndarray, G: np.ndarray) -> np.ndarray:

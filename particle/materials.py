@@ -16,17 +16,17 @@ import numpy as np
 from .scene import Material
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def elastic_stress(b, eps, gam, par, st):
     return par[b, 0] * eps, par[b, 1] * gam
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def elastic_energy(b, sn, tau, par, st):
     return 0.5 * (sn * sn / par[b, 0] + (tau * tau / par[b, 1] if par[b, 1] > 0 else 0.0)), 0.0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def plastic_stress(b, eps, gam, par, st):
     """Elastic-perfectly plastic normal (yield par[2] tension, par[3] compression) and shear (par[4]).
 
@@ -59,12 +59,12 @@ def plastic_stress(b, eps, gam, par, st):
     return s, t
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def plastic_energy(b, sn, tau, par, st):
     return 0.5 * (sn * sn / par[b, 0] + (tau * tau / par[b, 1] if par[b, 1] > 0 else 0.0)), st[b, 2]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def _envelope(k, E, ft, Es):
     """Tensile envelope of the normal concrete spring at the largest strain k: linear to ft, then
     linear softening with slope Es down to zero. Returns (stress, work under the envelope up to k)."""
@@ -78,7 +78,7 @@ def _envelope(k, E, ft, Es):
     return ft - Es * d, 0.5 * ft * et + ft * d - 0.5 * Es * d * d
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def concrete_stress(b, eps, gam, par, st):
     """Concrete springs (paper Fig. 28). par = (E, G, ft, fc, Es, c, tan phi, c_residual).
 
@@ -86,7 +86,8 @@ def concrete_stress(b, eps, gam, par, st):
     then linear softening (slope Es) to zero, unloading secant to the origin (damage: st1 = largest
     tensile strain); a fully opened spring carries no tension but closes again in compression.
     Shear: Mohr-Coulomb  |tau| <= max(c - sigma tan phi, 0), perfectly plastic (st2 = plastic shear);
-    after the first failure (st3 = 1) the cohesion drops to c_residual. st4 = plastic work density,
+    after the first failure (st3 = 1) the cohesion drops to c_residual, and past the tensile peak it
+    fades with the softening envelope (c sigma_env / ft), so an open crack transmits only friction. st4 = plastic work density,
     st5 = last shear stress. As the limit moves with sigma, the shear dissipation is booked as the work
     in minus the change of stored energy, (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit).
     """
@@ -106,6 +107,9 @@ def concrete_stress(b, eps, gam, par, st):
             st[b, 4] -= par[b, 3] * dp
             s = -par[b, 3]
     c = par[b, 7] if st[b, 3] > 0.0 else par[b, 5]
+    k = st[b, 1]
+    if k > par[b, 2] / E:                       # cohesion fades with the tensile softening
+        c *= _envelope(k, E, par[b, 2], par[b, 4])[0] / par[b, 2]
     lim = c - s * par[b, 6]
     if lim < 0.0:
         lim = 0.0
@@ -120,7 +124,7 @@ def concrete_stress(b, eps, gam, par, st):
     return s, t
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def concrete_energy(b, sn, tau, par, st):
     """Stored: 1/2 sn^2 / E_secant (tension) or / E, plus 1/2 tau^2 / G. Dissipated: plastic work plus
     the tensile work released, W_envelope(k) - 1/2 sigma_env(k) k."""
