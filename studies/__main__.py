@@ -1,0 +1,99 @@
+"""`python -m studies list | run all|NAME... | report [NAME...]` (options: --quick, --jobs N, --scheduler tcp://HOST:PORT).
+
+`run` runs what is not cached and writes reports/<study>/; `report` rebuilds the reports from the cache
+only. Reports go to $STUDIES_REPORTS (default reports/), runs and the cache to $STUDIES_RUNS (default runs/).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+import time
+from types import ModuleType
+
+from .common import CacheOnly, Pool, Skipped, make_executor, reports_root, run_cases, warn
+from .report import write_index, write_skipped
+
+# Run order: accuracy_cost first, so that its isolated (honestly timed) runs are reused by the others.
+STUDIES = ("accuracy_cost", "boundary", "convergence", "beta", "weight_shape", "mesh_dependence", "rc_beam")
+INDEX_ORDER = ("boundary", "convergence", "beta", "weight_shape", "mesh_dependence", "rc_beam", "accuracy_cost")
+
+
+def study(name: str) -> ModuleType:
+    return importlib.import_module(f"studies.{name}")
+
+
+def run_study(name: str, quick: bool, executor, cache_only: bool = False, progress: bool = True) -> bool:
+    """Run (or, with cache_only, only rebuild) one study's report; False if it was skipped."""
+    mod = study(name)
+    out = reports_root() / name
+    try:
+        cases = mod.cases(quick)
+    except Skipped as exc:
+        warn(f"{name}: skipped, {exc}")
+        write_skipped(out, name, mod.TITLE, str(exc))
+        return False
+    isolated = getattr(mod, "ISOLATED", False)
+    if cache_only:
+        executor = CacheOnly()
+    elif isolated:
+        warn(f"{name}: runs serially, one fresh process per case (no parallel jobs), for honest time and memory")
+        executor = Pool(1, isolated=True)
+    results = run_cases(name, cases, executor, isolated=isolated, progress=progress)
+    missing = [c.name for c in cases if results[c.name] is None and not c.optional]
+    if missing:
+        warn(f"{name}: report not written, {len(missing)} cases missing ({', '.join(missing[:4])} ...); "
+             f"run `python -m studies run {name}{' --quick' if quick else ''}`")
+        return False
+    mod.report(results, out, quick)
+    print(f"{name}: report written to {out}", flush=True)
+    return True
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m studies", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list the studies")
+    for cmd in ("run", "report"):
+        p = sub.add_parser(cmd, help="run studies and write reports" if cmd == "run" else "rebuild reports from the cache")
+        p.add_argument("names", nargs="*" if cmd == "report" else "+", help="study names or 'all'")
+        p.add_argument("--quick", action="store_true", help="reduced sweep (CI)")
+        p.add_argument("--reports", help="reports folder (default: $STUDIES_REPORTS or reports/)")
+        p.add_argument("--runs", help="runs and cache folder (default: $STUDIES_RUNS or runs/)")
+        if cmd == "run":
+            p.add_argument("--jobs", type=int, default=1, help="local process pool of N workers (default: serial)")
+            p.add_argument("--scheduler", help="Dask distributed scheduler address, tcp://HOST:PORT")
+            p.add_argument("--quiet", action="store_true", help="no solver progress lines")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "list":
+        for name in INDEX_ORDER:
+            print(f"{name:16s} {study(name).TITLE}")
+        return 0
+    if args.reports:
+        os.environ["STUDIES_REPORTS"] = args.reports
+    if args.runs:
+        os.environ["STUDIES_RUNS"] = args.runs
+    names = list(STUDIES) if not args.names or "all" in args.names else args.names
+    unknown = [n for n in names if n not in STUDIES]
+    if unknown:
+        print(f"error: unknown study {', '.join(unknown)}; choose from {', '.join(INDEX_ORDER)} or all", file=sys.stderr)
+        return 2
+    names = [n for n in STUDIES if n in names]
+    cache_only = args.command == "report"
+    executor = None if cache_only else make_executor(args.jobs, args.scheduler)
+    t0 = time.perf_counter()
+    for name in names:
+        run_study(name, args.quick, executor, cache_only, progress=not getattr(args, "quiet", False))
+    write_index(reports_root(), INDEX_ORDER)
+    print(f"done in {time.perf_counter() - t0:.0f} s; index: {reports_root() / 'README.md'}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,148 @@
+"""What accuracy costs: error against the converged reference versus wall time and peak memory.
+
+Particle method (several N and beta), DEM and the FEM reference (several elements and meshes), all
+timed in the same sweep, serially, each case in a fresh process after a warm-up (compiled kernels
+loaded), so that time (set-up + time loop) and peak memory (max RSS of that process) are comparable.
+Elastic T1: reference = Timoshenko series, error = max(|peak error|, |period error|).
+Elasto-plastic T1 (T2 scene): reference = the finest FEM, error = max(|peak error|, |residual error| / reference peak).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from . import beam
+from .common import SCENES, Case, CaseResult, Results
+from .report import fmt, save, write_readme, write_table
+
+NAME = "accuracy_cost"
+TITLE = "Accuracy against cost: error versus wall time and peak memory"
+ISOLATED = True
+MARKERS = {"PM": "o", "DEM": "s", "FEM": "^"}
+
+
+def _sweep(quick: bool, scene: str) -> list[Case]:
+    elastic = scene == beam.ELASTIC
+    if quick:
+        pm = [(n, 1) for n in ((200, 800, 3200) if elastic else (200, 800))] + [(n, 4) for n in (200, 800)] * elastic
+        dem = (200, 800) if elastic else (200,)
+        fem = [("quad1", 0.04)] + [("quad2", 0.04)] * elastic
+    else:
+        pm = [(n, 1) for n in (200, 800, 3200, 12800)] + [(n, 4) for n in (200, 800, 3200)]
+        dem = (200, 800, 3200)
+        fem = [("quad1", s) for s in (0.04, 0.02, 0.01)] + [("quad2", s) for s in (0.04, 0.02)] + [("quad2", 0.01)] * elastic
+    out = [beam.pm_case(n, b, scene=scene) for n, b in pm] + [beam.pm_case(n, method="dem", scene=scene) for n in dem]
+    out += [beam.fem_case(s, e, scene=scene) for e, s in fem]
+    ref = beam.fem_reference(quick, scene)
+    return out if elastic or ref in out else out + [ref]
+
+
+def cases(quick: bool) -> list[Case]:
+    out = _sweep(quick, beam.ELASTIC)
+    return out + (_sweep(quick, beam.PLASTIC) if (SCENES / beam.PLASTIC).is_file() else [])
+
+
+def _label(r: CaseResult) -> str:
+    m = r.case.meta
+    if m["method"] == "FEM":
+        return f"FEM {m['element']} h = {fmt(m['h_mm'])} mm"
+    return f"{m['method']} N = {m['N']}" + (f" beta = {m['beta']}" if m["method"] == "PM" else "")
+
+
+def _dofs(r: CaseResult) -> int:
+    return int(r.summary["counts"]["dofs"])
+
+
+def pareto(cost: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """True where no other point is at most as costly and strictly more accurate (or cheaper and as accurate)."""
+    order = np.lexsort((err, cost))
+    on = np.zeros(len(cost), bool)
+    best = np.inf
+    for i in order:
+        if err[i] < best:
+            on[i], best = True, err[i]
+    return on
+
+
+def _table(res: list[CaseResult], elastic: bool, ref_case: Case) -> pd.DataFrame:
+    rows = []
+    if elastic:
+        ref = beam.series(res[0].scene)["Timoshenko"].m
+    else:
+        fem = next(r for r in res if r.case == ref_case)
+        ref, (u_ref, _, _) = beam.measure(*beam.deflection(fem)), beam.free_vibration(fem)
+        res = [r for r in res if r is not fem]
+    for r in res:
+        m = beam.measure(*beam.deflection(r))
+        row = {"method": r.case.meta["method"], "case": _label(r), "dofs": _dofs(r),
+               "peak err [%]": beam.pct(m.peak, ref.peak)}
+        if elastic:
+            row["period err [%]"] = beam.pct(m.period, ref.period)
+        else:
+            row["residual err [% of peak]"] = 100 * (beam.free_vibration(r)[0] - u_ref) / ref.peak
+        row["error [%]"] = max(abs(row[k]) for k in row if k.endswith("err [%]") or k.startswith("residual err"))
+        rows.append(row | {"time [s]": r.cost_s, "peak memory [MB]": float(r.summary["peak_memory_mb"])})
+    df = pd.DataFrame(rows)
+    df["Pareto (time)"] = pareto(df["time [s]"].to_numpy(), df["error [%]"].to_numpy())
+    df["Pareto (memory)"] = pareto(df["peak memory [MB]"].to_numpy(), df["error [%]"].to_numpy())
+    return df
+
+
+def _figure(df: pd.DataFrame, path: Path, title: str) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, cost, front in zip(axes, ("time [s]", "peak memory [MB]"), ("Pareto (time)", "Pareto (memory)")):
+        for method, sub in df.groupby("method", sort=False):
+            ax.loglog(sub[cost], sub["error [%]"], MARKERS.get(method, "x"), ms=7, label=method)
+            for _, r in sub.iterrows():
+                ax.annotate(r["case"].split(" ", 1)[1], (r[cost], r["error [%]"]), fontsize=6, xytext=(3, 3),
+                            textcoords="offset points")
+        f = df[df[front]].sort_values(cost)
+        ax.step(f[cost], f["error [%]"], "k-", where="post", lw=1, label="Pareto front")
+        ax.set(title=title, xlabel=cost.replace("time", "wall time (set-up + run)"), ylabel="error [%]",
+               xscale="log" if cost == "time [s]" else "linear")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    save(fig, path)
+
+
+def _sentence(df: pd.DataFrame, what: str) -> str:
+    front = df[df["Pareto (time)"]].sort_values("time [s]")
+    within = df[df["error [%]"] < 1.0].sort_values("time [s]")
+    text = (f"{what}: the time Pareto front is " + ", ".join(f"{c} ({fmt(e)} % in {fmt(t)} s)" for c, e, t in
+                                                              zip(front["case"], front["error [%]"], front["time [s]"])))
+    if len(within):
+        w = within.iloc[0]
+        text += f"; the cheapest run within 1 % is {w['case']} ({fmt(w['time [s]'])} s, {fmt(w['peak memory [MB]'])} MB)"
+    best = {m: sub.sort_values("error [%]").iloc[0] for m, sub in df.groupby("method", sort=False)}
+    return text + "; the most accurate run of each method: " + ", ".join(
+        f"{b['case']} {fmt(b['error [%]'])} % in {fmt(b['time [s]'])} s" for b in best.values()) + "."
+
+
+def report(results: Results, out: Path, quick: bool) -> None:
+    tables, figures, parts, notes = [], [], [], []
+    for scene, tag, what in ((beam.ELASTIC, "", "Elastic T1 (against the Timoshenko series)"),
+                             (beam.PLASTIC, "_j2", "Elasto-plastic T1 (against the finest FEM)")):
+        ref_case = beam.fem_reference(quick, scene)
+        res = [results[c.name] for c in cases(quick) if c.scene == scene and results[c.name] is not None]
+        if not res or (scene == beam.PLASTIC and results.get(ref_case.name) is None):
+            notes.append(f"{what}: not run (scene or FEM reference missing).")
+            continue
+        df = _table(res, scene == beam.ELASTIC, ref_case)
+        write_table(df, out, "table" + tag)
+        _figure(df, out / f"fig_accuracy_cost{tag}.png", what)
+        tables.append("table" + tag)
+        figures.append(f"fig_accuracy_cost{tag}.png")
+        parts.append(_sentence(df, what))
+        if scene == beam.PLASTIC:
+            notes.append(f"The elasto-plastic reference is FEM {ref_case.meta['element']} h = {fmt(ref_case.meta['h_mm'])} mm.")
+    base = min(float(results[c.name].summary["peak_memory_mb"]) for c in cases(quick) if results[c.name] is not None)
+    notes += ["Timing: every case ran serially in its own fresh process after a warm-up step (no parallel jobs); "
+              "time = set-up + time loop from the run's summary. The machine may be shared, so times are indicative.",
+              f"Peak memory is the max RSS of that process, interpreter and libraries included (smallest: {fmt(base)} MB)."]
+    missing = [c.name for c in cases(quick) if results[c.name] is None]
+    if missing:
+        notes.append("Not run here (optional, see the log): " + ", ".join(missing) + ".")
+    write_readme(out, NAME, TITLE, " ".join(parts), quick, tables=tables, figures=figures, notes=notes)

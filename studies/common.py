@@ -1,0 +1,275 @@
+"""Running study cases: resolved scenes, the result cache, and the local / isolated / Dask executors.
+
+A `Case` is a scene file plus overrides. Its cache key hashes the resolved scene (`Scene.digest()`)
+and the code version (the sources of `particle/` and `reference_fem/`); a cached case is
+`runs/cache/<key>/` holding `history.csv`, `summary.json` and `case.json`. Workers only compute and
+return arrays; the calling process writes the cache, so a remote Dask worker needs no shared disk.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+import numpy as np
+import pandas as pd
+
+from particle.output import read_history, write_history, write_summary
+from particle.scene import Scene, apply_overrides, parse_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "studies" / "scenes"
+OPTIONAL_ERRORS = (ImportError, AttributeError, NotImplementedError)
+
+
+class Skipped(Exception):
+    """A study (or case) that cannot run here; the message says why."""
+
+
+def reports_root() -> Path:
+    """Where reports go: $STUDIES_REPORTS or <repo>/reports."""
+    return Path(os.environ.get("STUDIES_REPORTS", ROOT / "reports"))
+
+
+def runs_root() -> Path:
+    """Cache (runs/cache) and ParaView frames (runs/<study>/<case>): $STUDIES_RUNS or <repo>/runs."""
+    return Path(os.environ.get("STUDIES_RUNS", ROOT / "runs"))
+
+
+def require_scene(name: str) -> Path:
+    """Path of studies/scenes/<name>; `Skipped` if the file does not exist (yet)."""
+    path = SCENES / name
+    if not path.is_file():
+        raise Skipped(f"scene {path.relative_to(ROOT)} is missing")
+    return path
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a sweep. `meta` holds the labels a study tabulates (N, beta, ...)."""
+    name: str
+    scene: str
+    overrides: tuple[str, ...] = ()
+    meta: dict = field(default_factory=dict, compare=False)
+    optional: bool = False        # failure (e.g. FEM not available) skips the case with a message
+    frames: bool = False          # representative run: also write frames.pvd under runs/<study>/<name>
+
+    def raw(self) -> dict:
+        """The scene dictionary after overrides."""
+        return apply_overrides(tomllib.loads((SCENES / self.scene).read_text()), self.overrides)
+
+    def command(self, out: str) -> str:
+        """The `particle run` command line that reproduces this case."""
+        sets = " ".join(f"--set '{o}'" for o in self.overrides)
+        return f"particle run studies/scenes/{self.scene} --out {out} {sets}".rstrip()
+
+
+@dataclass
+class CaseResult:
+    case: Case
+    scene: Scene
+    history: pd.DataFrame
+    summary: dict
+    key: str
+
+    @property
+    def complete(self) -> bool:
+        return self.summary.get("status") == "complete"
+
+    @property
+    def cost_s(self) -> float:
+        """Set-up plus time loop [s]."""
+        return float(self.summary["wall_time_s"]) + float(self.summary.get("setup_time_s") or 0.0)
+
+
+Results = dict[str, CaseResult | None]
+
+
+def code_version() -> str:
+    """Hash of every source file of the solvers (particle/, reference_fem/)."""
+    h = hashlib.sha256()
+    for pkg in ("particle", "reference_fem"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            h.update(str(path.relative_to(ROOT)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def cache_key(scene: Scene, version: str) -> str:
+    return f"{scene.digest()}-{version}"
+
+
+def simulate_raw(raw: dict, out_dir: str | None, progress: bool, warmup: bool) -> dict:
+    """Worker: run a resolved scene and return {t, columns, units, summary} (plain data).
+
+    `warmup` first runs a few steps of the same scene so that the compiled kernels are loaded before
+    the timed run (used by isolated timing in fresh processes).
+    """
+    from particle.run import simulate
+    if warmup:
+        short = apply_overrides(raw, ["solver.t_end=1e-6", "output.frames_every=0"])
+        simulate(parse_scene(short), progress=False)
+    res = simulate(parse_scene(raw), out_dir=out_dir, progress=progress)
+    t, columns, units, summary = res if isinstance(res, tuple) else (res.t, res.columns, res.units, res.summary)
+    return {"t": np.asarray(t), "columns": {k: np.asarray(v) for k, v in columns.items()},
+            "units": dict(units), "summary": summary}
+
+
+# ---------------------------------------------------------------- executors
+
+Task = tuple[str, Callable, tuple]
+
+
+class Serial:
+    """Run every case in this process, one after the other."""
+    label = "serial"
+
+    def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
+        for i, (_, fn, args) in enumerate(tasks):
+            try:
+                yield i, fn(*args)
+            except Exception as exc:   # reported per case by the caller
+                yield i, exc
+
+
+class Pool:
+    """A local process pool of `jobs` workers."""
+
+    def __init__(self, jobs: int, isolated: bool = False):
+        self.jobs, self.isolated = jobs, isolated
+        self.label = "isolated (one fresh process per case, serial)" if isolated else f"process pool, {jobs} jobs"
+
+    def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
+        import multiprocessing as mp
+        ctx = mp.get_context("spawn")
+        if self.isolated:        # one case at a time, each in a fresh interpreter: honest time and memory
+            for i, (_, fn, args) in enumerate(tasks):
+                with ProcessPoolExecutor(1, mp_context=ctx) as ex:
+                    fut = ex.submit(fn, *args)
+                    yield i, fut.exception() or fut.result()
+            return
+        with ProcessPoolExecutor(self.jobs, mp_context=ctx) as ex:
+            futs = {ex.submit(fn, *args): i for i, (_, fn, args) in enumerate(tasks)}
+            for fut in as_completed(futs):
+                yield futs[fut], fut.exception() or fut.result()
+
+
+class DaskScheduler:
+    """Submit cases to a Dask distributed cluster at `address` (tcp://HOST:PORT)."""
+
+    def __init__(self, address: str):
+        try:
+            import distributed  # noqa: F401  (lazy: dask is an optional dependency)
+        except ImportError:
+            raise SystemExit('--scheduler needs Dask: pip install "dask[distributed]"') from None
+        self.address, self.label = address, f"dask scheduler {address}"
+
+    def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
+        from distributed import Client, as_completed as dask_completed
+        with Client(self.address) as client:
+            futs = {client.submit(fn, *args, pure=False, key=f"{name}-{i}-{time.time_ns()}"): i
+                    for i, (name, fn, args) in enumerate(tasks)}
+            for fut in dask_completed(list(futs)):
+                yield futs[fut], fut.exception() or fut.result()
+
+
+class CacheOnly:
+    """Run nothing: cases not in the cache are reported missing (`report` command)."""
+    label = "cache only"
+
+    def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
+        for i in range(len(tasks)):
+            yield i, Skipped("not in the cache")
+
+
+def make_executor(jobs: int = 1, scheduler: str | None = None):
+    """Serial for jobs = 1, a process pool for jobs > 1, Dask if a scheduler address is given."""
+    if scheduler:
+        return DaskScheduler(scheduler)
+    return Pool(jobs) if jobs > 1 else Serial()
+
+
+# ---------------------------------------------------------------- cache and sweep
+
+def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool) -> CaseResult | None:
+    meta_path = entry / "case.json"
+    if not meta_path.is_file():
+        return None
+    meta = json.loads(meta_path.read_text())
+    if isolated and not meta.get("isolated"):
+        return None
+    summary = json.loads((entry / "summary.json").read_text())
+    return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key)
+
+
+def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor: str) -> None:
+    entry.mkdir(parents=True, exist_ok=True)
+    write_history(entry / "history.csv", out["t"], out["columns"], out["units"])
+    write_summary(entry / "summary.json", out["summary"])
+    (entry / "case.json").write_text(json.dumps(
+        {"name": case.name, "scene": case.scene, "overrides": list(case.overrides),
+         "isolated": isolated, "executor": executor}, indent=2) + "\n")
+
+
+def _frames_ok(frames_dir: Path, key: str) -> bool:
+    marker = frames_dir / "case_key.txt"
+    return (frames_dir / "frames.pvd").is_file() and marker.is_file() and marker.read_text().strip() == key
+
+
+def run_cases(study: str, cases: Sequence[Case], executor, isolated: bool = False,
+              progress: bool = True, log: Callable[[str], None] | None = None) -> Results:
+    """Results of every case by name: from the cache, else run on `executor` and cached.
+
+    `isolated` (honest timing) accepts only cache entries that were themselves run isolated.
+    Optional cases that fail, and cases the executor could not run, map to None with a message.
+    """
+    log = log or (lambda s: print(s, flush=True))
+    version = code_version()
+    cache = runs_root() / "cache"
+    n = len(cases)
+    results: Results = {}
+    todo: list[tuple[Case, Scene, str, Path | None]] = []
+    for case in cases:
+        scene = parse_scene(case.raw())
+        key = cache_key(scene, version)
+        frames_dir = runs_root() / study / case.name if case.frames else None
+        hit = _read_cache(cache / key, case, scene, key, isolated)
+        if hit is not None and (frames_dir is None or _frames_ok(frames_dir, key)):
+            results[case.name] = hit
+            log(f"[{len(results)}/{n}] {study}/{case.name}: cached ({hit.cost_s:.1f} s when run)")
+        else:
+            todo.append((case, scene, key, frames_dir))
+    tasks = [(case.name, simulate_raw, (scene.raw, str(fd) if fd else None, progress, isolated))
+             for case, scene, key, fd in todo]
+    done = len(results)
+    t0 = time.perf_counter()
+    for i, out in executor.map(tasks):
+        case, scene, key, frames_dir = todo[i]
+        done += 1
+        head = f"[{done}/{n}] {study}/{case.name}"
+        if isinstance(out, BaseException):
+            if not (case.optional or isinstance(out, Skipped)):
+                raise RuntimeError(f"{head} failed: {out!r}") from out
+            results[case.name] = None
+            log(f"{head}: skipped ({type(out).__name__}: {out})")
+            continue
+        _write_cache(cache / key, case, out, isolated, executor.label)
+        if frames_dir is not None:
+            (frames_dir / "case_key.txt").write_text(key + "\n")
+        res = _read_cache(cache / key, case, scene, key, False)
+        results[case.name] = res
+        s = res.summary
+        log(f"{head}: {s['status']}, {s.get('steps', '?')} steps, {res.cost_s:.1f} s "
+            f"(elapsed {time.perf_counter() - t0:.0f} s)")
+    return {c.name: results.get(c.name) for c in cases}
+
+
+def warn(msg: str) -> None:
+    print(f"note: {msg}", file=sys.stderr, flush=True)
