@@ -21,17 +21,24 @@ import numba as nb
 import numpy as np
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _scatter(F, i, j, a, c, sx, sy, sr, fx, fy, m):
+    """F_i += a (fx, fy, m); F_j += c (-sx fx, -sy fy, sr m): the bond's force on i and on (the image of) j."""
+    F[i, 0] += a * fx
+    F[i, 1] += a * fy
+    F[i, 2] += a * m
+    F[j, 0] -= c * sx * fx
+    F[j, 1] -= c * sy * fy
+    F[j, 2] += c * sr * m
+
+
 @functools.lru_cache(maxsize=None)
 def bond_kernel(law, energy, corotational: bool = False):
     """The compiled force kernel of one spring law: kernel(U, F, <bond arrays>, A, par, st, sn, tau)
-    adds the bond forces into F and returns (stored, dissipated) energy [J]. The law is bound at
-    compile time (no per-call dispatch on function arguments)."""
-    if corotational:
-        return _corotational(law, energy)
-    return _small(law, energy)
+    adds the bond forces into F and returns (stored, dissipated) energy [J]. The law and the
+    kinematics are bound at compile time (no per-call dispatch; the unused branch is removed)."""
+    corot = bool(corotational)
 
-
-def _small(law, energy):
     @nb.njit(cache=True, nogil=True, error_model="numpy")
     def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
         stored = 0.0
@@ -41,8 +48,17 @@ def _small(law, energy):
             exb, eyb, r = ex[b], ey[b], r0[b]
             dux = sx[b] * U[j, 0] - U[i, 0]
             duy = sy[b] * U[j, 1] - U[i, 1]
-            eps = (dux * exb + duy * eyb) / r
-            gam = (duy * exb - dux * eyb) / r - 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+            rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+            if corot:
+                dx, dy = r * exb + dux, r * eyb + duy
+                l = math.sqrt(dx * dx + dy * dy)
+                eps = (l - r) / r
+                gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
+                nx, ny, arm = dx / l, dy / l, r / l
+            else:
+                eps = (dux * exb + duy * eyb) / r
+                gam = (duy * exb - dux * eyb) / r - rot
+                nx, ny, arm = exb, eyb, 1.0
             s_n, s_t = law(b, eps, gam, par, st)
             sn[b] = s_n
             tau[b] = s_t
@@ -50,54 +66,8 @@ def _small(law, energy):
             vol = 0.5 * A * r * (ki[b] + kj[b])
             stored += e_s * vol
             dissipated += e_d * vol
-            N, S = A * s_n, A * s_t
-            fx = N * exb - S * eyb
-            fy = N * eyb + S * exb
-            m = 0.5 * r * S
-            a, c = ki[b], kj[b]
-            F[i, 0] += a * fx
-            F[i, 1] += a * fy
-            F[i, 2] += a * m
-            F[j, 0] -= c * sx[b] * fx
-            F[j, 1] -= c * sy[b] * fy
-            F[j, 2] += c * sr[b] * m
-        return stored, dissipated
-    return kernel
-
-
-def _corotational(law, energy):
-    @nb.njit(cache=True, nogil=True, error_model="numpy")
-    def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
-        stored = 0.0
-        dissipated = 0.0
-        for b in range(bi.shape[0]):
-            i, j = bi[b], bj[b]
-            exb, eyb, r = ex[b], ey[b], r0[b]
-            dx = r * exb + sx[b] * U[j, 0] - U[i, 0]
-            dy = r * eyb + sy[b] * U[j, 1] - U[i, 1]
-            l = math.sqrt(dx * dx + dy * dy)
-            phi = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy)
-            eps = (l - r) / r
-            gam = phi - 0.5 * (U[i, 2] + sr[b] * U[j, 2])
-            s_n, s_t = law(b, eps, gam, par, st)
-            sn[b] = s_n
-            tau[b] = s_t
-            e_s, e_d = energy(b, s_n, s_t, par, st)
-            vol = 0.5 * A * r * (ki[b] + kj[b])
-            stored += e_s * vol
-            dissipated += e_d * vol
-            nx, ny = dx / l, dy / l
-            N, S = A * s_n, A * s_t * r / l
-            fx = N * nx - S * ny
-            fy = N * ny + S * nx
-            m = 0.5 * r * A * s_t
-            a, c = ki[b], kj[b]
-            F[i, 0] += a * fx
-            F[i, 1] += a * fy
-            F[i, 2] += a * m
-            F[j, 0] -= c * sx[b] * fx
-            F[j, 1] -= c * sy[b] * fy
-            F[j, 2] += c * sr[b] * m
+            N, S = A * s_n, A * s_t * arm
+            _scatter(F, i, j, ki[b], kj[b], sx[b], sy[b], sr[b], N * nx - S * ny, N * ny + S * nx, 0.5 * r * A * s_t)
         return stored, dissipated
     return kernel
 
