@@ -83,11 +83,15 @@ def test_loading_rate_10mm_per_s_gives_the_1mm_per_s_curve():
 
 
 @pytest.mark.stability
-@pytest.mark.parametrize("overrides", [('solver.method="dem"',), ("solver.beta=4",)])
-def test_after_separation_the_load_vanishes_and_kinetic_energy_stays_bounded(overrides):
-    # full separation at 0.6 mm total opening: the section force must fall to ~0 and stay there, and
-    # the kinetic energy released by the crack must not grow (undamped: it may ring, not grow)
-    res = t3(0.005, *overrides, opening=0.6e-3)
+@pytest.mark.parametrize("D, overrides", [
+    (0.005, ('solver.method="dem"',)), (0.005, ("solver.beta=4",)),
+    pytest.param(0.0025, ('solver.method="dem"',), marks=pytest.mark.slow),
+    pytest.param(0.0025, ("solver.beta=4",), marks=pytest.mark.slow)])
+def test_after_separation_the_load_vanishes_and_kinetic_energy_stays_bounded(D, overrides):
+    # full separation at 0.6 mm total opening (600 and 2400 particles): the section force must fall to
+    # ~0 and stay there, and the kinetic energy released by the crack must not grow (undamped: it may
+    # ring, not grow)
+    res = t3(D, *overrides, opening=0.6e-3)
     d, f = curve(res)
     late = d > 0.4e-3
     assert np.all(np.isfinite(f))
