@@ -22,6 +22,7 @@ def _parser() -> argparse.ArgumentParser:
         if name == "run":
             p.add_argument("--out", help="output folder")
             p.add_argument("--quiet", action="store_true", help="no progress lines")
+            p.add_argument("--threads", type=int, default=1, help="threads for the bond kernels (default 1)")
             p.add_argument("--resume", metavar="DIR",
                            help="continue the run in DIR from its last checkpoint (same scene and --set values)")
     return ap
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         if out is None:
             raise SceneError("--out", None, "is required (or --resume DIR)")
         from .run import simulate
-        res = simulate(scene, out, progress=not args.quiet, resume=args.resume is not None)
+        res = simulate(scene, out, progress=not args.quiet, resume=args.resume is not None, threads=args.threads)
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -33,43 +33,78 @@ def _scatter(F, i, j, a, c, sx, sy, sr, fx, fy, m):
 
 
 @functools.lru_cache(maxsize=None)
-def bond_kernel(law, energy, corotational: bool = False):
-    """The compiled force kernel of one spring law: kernel(U, F, <bond arrays>, A, par, st, sn, tau)
-    adds the bond forces into F and returns (stored, dissipated) energy [J]. The law and the
-    kinematics are bound at compile time (no per-call dispatch; the unused branch is removed)."""
+def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False):
+    """The compiled force kernel of one spring law:
+    kernel(U, F, <bond arrays>, A, par, st, sn, tau, Fth, lo, hi) adds the bond forces into F and
+    returns (stored, dissipated) energy [J]. Law, kinematics and threading are bound at compile time
+    (no per-call dispatch; unused branches are removed). Threaded: the bonds are split into
+    Fth.shape[0] chunks, one per thread, each scattering into its own slice Fth[t] over the particle
+    range [lo[t], hi[t]) it touches (no races), summed into F afterwards; serial: Fth, lo, hi unused."""
     corot = bool(corotational)
+    threaded = bool(parallel)
 
-    @nb.njit(cache=True, nogil=True, error_model="numpy")
-    def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
-        stored = 0.0
-        dissipated = 0.0
-        for b in range(bi.shape[0]):
-            i, j = bi[b], bj[b]
-            exb, eyb, r = ex[b], ey[b], r0[b]
-            dux = sx[b] * U[j, 0] - U[i, 0]
-            duy = sy[b] * U[j, 1] - U[i, 1]
-            rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
-            if corot:
-                dx, dy = r * exb + dux, r * eyb + duy
-                l = math.sqrt(dx * dx + dy * dy)
-                eps = (l - r) / r
-                gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
-                nx, ny, arm = dx / l, dy / l, r / l
-            else:
-                eps = (dux * exb + duy * eyb) / r
-                gam = (duy * exb - dux * eyb) / r - rot
-                nx, ny, arm = exb, eyb, 1.0
-            s_n, s_t = law(b, eps, gam, par, st)
-            sn[b] = s_n
-            tau[b] = s_t
-            e_s, e_d = energy(b, s_n, s_t, par, st)
-            vol = 0.5 * A * r * (ki[b] + kj[b])
-            stored += e_s * vol
-            dissipated += e_d * vol
-            N, S = A * s_n, A * s_t * arm
-            _scatter(F, i, j, ki[b], kj[b], sx[b], sy[b], sr[b], N * nx - S * ny, N * ny + S * nx, 0.5 * r * A * s_t)
-        return stored, dissipated
+    @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
+    def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau, Fth, lo, hi):
+        nt = Fth.shape[0] if threaded else 1
+        n = bi.shape[0]
+        chunk = (n + nt - 1) // nt
+        es = np.zeros(nt)
+        ed = np.zeros(nt)
+        for t in nb.prange(nt):
+            Ft = Fth[t] if threaded else F
+            if threaded:
+                Ft[lo[t]:hi[t], :] = 0.0
+            stored = 0.0
+            dissipated = 0.0
+            for b in range(t * chunk, min(n, (t + 1) * chunk)):
+                i, j = bi[b], bj[b]
+                exb, eyb, r = ex[b], ey[b], r0[b]
+                dux = sx[b] * U[j, 0] - U[i, 0]
+                duy = sy[b] * U[j, 1] - U[i, 1]
+                rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+                if corot:
+                    dx, dy = r * exb + dux, r * eyb + duy
+                    l = math.sqrt(dx * dx + dy * dy)
+                    eps = (l - r) / r
+                    gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
+                    nx, ny, arm = dx / l, dy / l, r / l
+                else:
+                    eps = (dux * exb + duy * eyb) / r
+                    gam = (duy * exb - dux * eyb) / r - rot
+                    nx, ny, arm = exb, eyb, 1.0
+                s_n, s_t = law(b, eps, gam, par, st)
+                sn[b] = s_n
+                tau[b] = s_t
+                e_s, e_d = energy(b, s_n, s_t, par, st)
+                vol = 0.5 * A * r * (ki[b] + kj[b])
+                stored += e_s * vol
+                dissipated += e_d * vol
+                N, S = A * s_n, A * s_t * arm
+                _scatter(Ft, i, j, ki[b], kj[b], sx[b], sy[b], sr[b], N * nx - S * ny, N * ny + S * nx,
+                         0.5 * r * A * s_t)
+            es[t] = stored
+            ed[t] = dissipated
+        if threaded:
+            for p in nb.prange(F.shape[0]):
+                for t in range(nt):
+                    if lo[t] <= p < hi[t]:
+                        for d in range(3):
+                            F[p, d] += Fth[t, p, d]
+        return es.sum(), ed.sum()
     return kernel
+
+
+def chunk_ranges(bi: np.ndarray, bj: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per thread chunk of bonds (as `bond_kernel` splits them): the particle range [lo, hi) it touches."""
+    n = len(bi)
+    chunk = (n + threads - 1) // threads
+    lo, hi = np.zeros(threads, np.int64), np.zeros(threads, np.int64)
+    for t in range(threads):
+        s = slice(t * chunk, min(n, (t + 1) * chunk))
+        if s.start < s.stop:
+            lo[t] = min(bi[s].min(), bj[s].min())
+            hi[t] = max(bi[s].max(), bj[s].max()) + 1
+    return lo, hi
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")

@@ -29,6 +29,13 @@ class BondGroup:
     sn: np.ndarray
     tau: np.ndarray
 
+    def ranges(self, threads: int) -> tuple[np.ndarray, np.ndarray]:
+        """Particle ranges touched by each thread's chunk of these bonds (cached per thread count)."""
+        cache = self.__dict__.setdefault("_ranges", {})
+        if threads not in cache:
+            cache[threads] = kernels.chunk_ranges(self.arrays["i"], self.arrays["j"], threads)
+        return cache[threads]
+
     def args(self) -> tuple:
         """The bond arrays in kernel order (built once)."""
         if not hasattr(self, "_args"):
@@ -61,6 +68,17 @@ class Model:
     area: float                       # spring cross-section A = D b
     corotational: bool
     choices: dict = field(default_factory=dict)
+    threads: int = 1
+    _buffer: np.ndarray | None = None
+
+    def set_threads(self, n: int) -> None:
+        """Run the bond kernels on n threads (1 = serial); results agree with serial to round-off."""
+        import numba
+        if not 1 <= n <= numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(f"threads = {n}: must be between 1 and {numba.config.NUMBA_NUM_THREADS} "
+                             "(the cores numba sees)")
+        numba.set_num_threads(n)
+        self.threads, self._buffer = n, None
 
     @property
     def n_dofs(self) -> int:
@@ -72,9 +90,14 @@ class Model:
         return the stored (strain) and dissipated energy [J]."""
         corot = self.corotational if corotational is None else corotational
         stored = dissipated = 0.0
+        threaded = self.threads > 1
+        if threaded and (self._buffer is None or self._buffer.shape[1:] != U.shape):
+            self._buffer = np.zeros((self.threads, *U.shape))
+        buf = self._buffer if threaded else F[None]
         for g in self.groups if groups is None else groups:
-            kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot)
-            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
+            kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot, threaded)
+            lo, hi = g.ranges(self.threads)
+            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau, buf, lo, hi)
             stored += s
             dissipated += d
         return stored, dissipated

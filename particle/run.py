@@ -52,7 +52,7 @@ def _interruptible():
 
 
 def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = True,
-             resume: bool = False) -> Result:
+             resume: bool = False, threads: int = 1) -> Result:
     """Run the particle method (or its DEM variant) on a scene; write outputs if `out_dir` is given.
 
     With `output.checkpoint_every` > 0 a checkpoint is written to out_dir every so many steps;
@@ -64,6 +64,11 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
         return Result(*fem_simulate(scene, progress, None if out_dir is None else Path(out_dir)), model=None)
     t_setup = time.perf_counter()
     model = build_model(scene)
+    if threads != 1:
+        try:
+            model.set_threads(threads)
+        except ValueError as exc:
+            raise SceneError("--threads", threads, str(exc)) from None
     dt, dt_crit = stable_dt(model)
     n_steps = max(1, math.ceil(scene.solver.t_end / dt - 1e-9))
     dt = scene.solver.t_end / n_steps

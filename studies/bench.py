@@ -60,10 +60,11 @@ def block(n_particles: int, material: str) -> dict:
             "solver": {"t_end": 1.0}}
 
 
-def kernel_rate(n_particles: int, material: str, steps: int) -> dict:
+def kernel_rate(n_particles: int, material: str, steps: int, threads: int) -> dict:
     t0 = time.perf_counter()
     model = build_model(parse_scene(block(n_particles, material)))
     setup = time.perf_counter() - t0
+    model.set_threads(threads)
     n = model.particles.n
     x = model.particles.x
     U = np.zeros((n, 3))
@@ -82,7 +83,8 @@ def kernel_rate(n_particles: int, material: str, steps: int) -> dict:
     bond_bytes = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes + g.st.nbytes + g.sn.nbytes
                      + g.tau.nbytes for g in model.groups)
     particle_bytes = model.particles.x.nbytes + model.particles.inertia.nbytes + 5 * U.nbytes
-    return {"material": material, "particles": n, "bonds": model.bonds.n, "setup_s": setup,
+    model.set_threads(1)
+    return {"material": material, "threads": threads, "particles": n, "bonds": model.bonds.n, "setup_s": setup,
             "us_per_step": 1e6 * per_step, "bond_updates_per_s": model.bonds.n / per_step,
             "bytes_per_bond": bond_bytes / model.bonds.n, "bytes_per_particle": particle_bytes / n,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
@@ -136,10 +138,11 @@ def main(argv: list[str] | None = None) -> int:
         for n in sizes:
             if material != "elastic" and n > 100_000:
                 continue
-            r = kernel_rate(n, material, 5 if n >= 1_000_000 else 20)
-            rows.append(r)
-            print(f"  {material:14s} {r['particles']:>8d} particles: {r['bond_updates_per_s']:.3g} bond updates/s, "
-                  f"setup {r['setup_s']:.2f} s", file=sys.stderr)
+            for threads in (1, 2):
+                r = kernel_rate(n, material, 5 if n >= 1_000_000 else 20, threads)
+                rows.append(r)
+                print(f"  {material:14s} {r['particles']:>8d} particles, {threads} thread(s): "
+                      f"{r['bond_updates_per_s']:.3g} bond updates/s, setup {r['setup_s']:.2f} s", file=sys.stderr)
     df = pd.DataFrame(rows)
     # bytes moved per bond update: its own arrays once, two particles' (u, v, theta) read, two scattered
     # force triples read and written
@@ -169,11 +172,12 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 4))
-    for material, g in df.groupby("material"):
-        ax.loglog(g["particles"], g["bond_updates_per_s"], "o-", label=material)
+    for (material, threads), g in df.groupby(["material", "threads"]):
+        ax.loglog(g["particles"], g["bond_updates_per_s"], "o-" if threads == 1 else "s--",
+                  label=f"{material}, {threads} thread{'s' if threads > 1 else ''}")
     ax.axhline(3e7, ls="--", c="gray", lw=0.8, label="target elastic 3e7/s")
     ax.set_xlabel("particles")
-    ax.set_ylabel("bond updates per second (1 thread)")
+    ax.set_ylabel("bond updates per second")
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -182,9 +186,13 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
 
 
 def _readme(df: pd.DataFrame, eq: pd.DataFrame, bw: float, path: Path) -> None:
-    big = df[df["particles"] == df["particles"].max()].iloc[0]
-    el = df[(df["material"] == "elastic") & (df["particles"] >= 100_000)]["bond_updates_per_s"].min()
-    pl = df[(df["material"] == "elastoplastic") & (df["particles"] >= 100_000)]["bond_updates_per_s"].min()
+    one = df[df["threads"] == 1]
+    big = one[one["particles"] == one["particles"].max()].iloc[0]
+    el = one[(one["material"] == "elastic") & (one["particles"] >= 100_000)]["bond_updates_per_s"].min()
+    pl = one[(one["material"] == "elastoplastic") & (one["particles"] >= 100_000)]["bond_updates_per_s"].min()
+    rate = df[df["particles"] >= 100_000].pivot_table(index="material", columns="threads", values="bond_updates_per_s",
+                                                       aggfunc="min")
+    speedup = ", ".join(f"{m} {rate.loc[m, 2] / rate.loc[m, 1]:.2f}x" for m in rate.index)
     text = [
         "# Performance", "",
         f"Single-thread STREAM triad on this machine: {bw:.2f} GB/s (measured in the same run).",
@@ -192,7 +200,9 @@ def _readme(df: pd.DataFrame, eq: pd.DataFrame, bw: float, path: Path) -> None:
         f"(targets 3e7 and 1.5e7). Largest scene: {int(big['particles'])} particles set up in "
         f"{big['setup_s']:.1f} s, {big['bytes_per_bond']:.0f} B per bond and {big['bytes_per_particle']:.0f} B "
         f"per particle of model arrays, achieved {100 * big['bandwidth_fraction']:.0f} % of the triad bandwidth.",
-        "", "The kernel is serial (one thread); see the issue note for why threads were left out.", "",
+        "", f"Two threads against one (>= 1e5 particles, same run): {speedup} (target 1.6x). Each thread scatters "
+        "into its own force slice over the particle range its chunk of bonds touches; the slices are summed "
+        "afterwards, a pass that the memory-bound elastic kernel feels most.", "",
         "T1 at equal accuracy (peak against the converged reference, to 12 ms):", "",
     ]
     for _, r in eq.iterrows():

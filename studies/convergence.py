@@ -21,6 +21,7 @@ from .report import fmt, history_figure, reference_curves, save, signed, write_r
 NAME = "convergence"
 TITLE = "Grid convergence, observed order and GCI (paper Fig. 14)"
 FS = 1.25
+P_MIN = 0.5
 QUANTITIES = {"peak [mm]": "peak", "period [ms]": "period"}
 
 
@@ -43,12 +44,18 @@ def gci(h: list[float], f: list[float], ref: float | None = None) -> dict:
     r = h2 / h1
     ratio = (f3 - f2) / (f2 - f1)
     p = math.log(abs(ratio)) / math.log(r)
-    rp = r ** p
+    asymptotic = p >= P_MIN
+    # outside the asymptotic range (observed p < 0.5: the grid differences no longer shrink, here because
+    # they reach the ~0.1 % resolution of the peak / period measures) Roache's fallback is used:
+    # a first-order assumption with the safety factor 3 of a two-grid study
+    p_used, fs = (p, FS) if asymptotic else (1.0, 3.0)
+    rp = r ** p_used
     ext = f1 + (f1 - f2) / (rp - 1.0)
-    g12 = FS * abs((f1 - f2) / f1) / (rp - 1.0)
-    g23 = FS * abs((f2 - f3) / f2) / (rp - 1.0)
+    g12 = fs * abs((f1 - f2) / f1) / (rp - 1.0)
+    g23 = fs * abs((f2 - f3) / f2) / (rp - 1.0)
     out = {"f3 (coarse)": f3, "f2": f2, "f1 (fine)": f1, "r": r, "observed order p": p,
-           "oscillatory": bool(ratio < 0), "Richardson f_ext": ext, "GCI fine [%]": 100 * g12,
+           "oscillatory": bool(ratio < 0), "asymptotic (p >= 0.5)": asymptotic, "order used": p_used,
+           "safety factor": fs, "Richardson f_ext": ext, "GCI fine [%]": 100 * g12,
            "asymptotic ratio": g23 / (rp * g12)}
     if ref is not None:
         out["f_ext err vs Timoshenko [%]"] = beam.pct(ext, ref)
@@ -93,17 +100,25 @@ def report(results: Results, out: Path, quick: bool) -> None:
     history_figure(panels, out / "fig14_history.png", ylabel="load-point displacement (down) [mm]")
     _error_plot(df, out / "fig_convergence.png")
 
-    last = g[g["method"] == "PM"].tail(2).set_index("quantity")
-    pk, T = last.loc["peak [mm]"], last.loc["period [ms]"]
+    triples = []
+    for grids, rows in g[g["method"] == "PM"].groupby("grids", sort=False):
+        q = rows.set_index("quantity")
+        pk, T = q.loc["peak [mm]"], q.loc["period [ms]"]
+        triples.append(
+            f"on the grids {grids} the peak shows observed order p = {fmt(pk['observed order p'])}"
+            f"{' (oscillatory)' if pk['oscillatory'] else ''} and the period p = {fmt(T['observed order p'])}"
+            f"{' (oscillatory)' if T['oscillatory'] else ''}; GCI_fine = {fmt(pk['GCI fine [%]'])} % (peak) and "
+            f"{fmt(T['GCI fine [%]'])} % (period)"
+            + ("" if pk["asymptotic (p >= 0.5)"] and T["asymptotic (p >= 0.5)"] else
+               " (outside the asymptotic range: the differences have reached the resolution of the measures; "
+               "first-order fallback with Fs = 3)")
+            + f", Richardson extrapolates {fmt(pk['Richardson f_ext'])} mm and {fmt(T['Richardson f_ext'])} ms "
+            f"({signed(pk['f_ext err vs Timoshenko [%]'])} and {signed(T['f_ext err vs Timoshenko [%]'])} against "
+            "the Timoshenko series)")
     row_f = df[df["method"] == "PM"].iloc[-1]
-    finding = (
-        f"On the grids {pk['grids']} the peak converges with observed order p = {fmt(pk['observed order p'])}"
-        f"{' (oscillatory)' if pk['oscillatory'] else ''} and the period with p = {fmt(T['observed order p'])}"
-        f"{' (oscillatory)' if T['oscillatory'] else ''}; GCI_fine = {fmt(pk['GCI fine [%]'])} % (peak) and "
-        f"{fmt(T['GCI fine [%]'])} % (period). The Richardson extrapolates {fmt(pk['Richardson f_ext'])} mm and "
-        f"{fmt(T['Richardson f_ext'])} ms differ from the Timoshenko series by {signed(pk['f_ext err vs Timoshenko [%]'])} "
-        f"and {signed(T['f_ext err vs Timoshenko [%]'])}; the finest run ({row_f['resolution']}) by "
-        f"{signed(row_f['peak err vs Timoshenko [%]'])} and {signed(row_f['period err vs Timoshenko [%]'])}.")
+    finding = ("Particle method: " + "; ".join(triples) + f". The finest run ({row_f['resolution']}) differs from the "
+               f"Timoshenko series by {signed(row_f['peak err vs Timoshenko [%]'])} (peak) and "
+               f"{signed(row_f['period err vs Timoshenko [%]'])} (period).")
     notes = []
     if fem:
         f_row = df[df["method"] == "FEM"].iloc[-1]

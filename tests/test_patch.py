@@ -128,6 +128,21 @@ def test_compiled_kernel_equals_plain_numpy_reference(beta):
     assert np.max(np.abs(F - ref)) <= 1e-12 * np.max(np.abs(ref))
 
 
+@pytest.mark.parametrize("solver", [{"beta": 4.0}, {"kinematics": "corotational"}])
+def test_two_threads_equal_the_serial_kernel_to_round_off(solver):
+    # per-thread force slices summed afterwards: only the summation order differs from serial
+    scene = block_scene(nx=40, ny=30, solver=solver, symmetry={"s": {"axis": "x", "at": 0.4}})
+    m = build_model(parse_scene(scene))
+    U = np.random.default_rng(3).standard_normal((m.particles.n, 3)) * 1e-5
+    serial = forces(m, U)
+    m.set_threads(2)
+    try:
+        threaded = forces(m, U)
+    finally:
+        m.set_threads(1)
+    assert np.max(np.abs(threaded - serial)) <= 1e-12 * np.max(np.abs(serial))
+
+
 def test_central_difference_update_order_on_an_oscillator():
     # one dof, F = -k u, u0 = 0, v0 = 1: leapfrog's exact discrete solution is u_n = A sin(w~ n dt) with
     # sin(w~ dt/2) = w dt/2 and A = dt / sin(w~ dt) = 1 / (w sqrt(1 - (w dt/2)^2)); it holds to round-off
