@@ -24,6 +24,7 @@ from particle.timestep import stable_dt
 from reference_fem.series import Beam, first_peak, midspan_response, timoshenko_modes
 
 ROOT = Path(__file__).resolve().parents[1]
+LARGE = 90_000          # "1e5 particles or more": the 316 x 316 block holds 99856
 SCENES = ROOT / "studies" / "scenes"
 MATERIALS = {
     "elastic": {"model": "elastic", "E": 2e11, "nu": 0.3, "density": 7850.0},
@@ -106,6 +107,8 @@ def t1_equal_accuracy(quick: bool) -> pd.DataFrame:
     for kind, scene_file, method, spacing in cases:
         scene = load_scene(SCENES / scene_file, [f'solver.method="{method}"', f"bodies.beam.spacing={spacing}",
                                                  "solver.t_end=0.012", "output.history_every=5"])
+        simulate(load_scene(SCENES / scene_file, [f'solver.method="{method}"', "solver.t_end=1e-5"]),
+                 progress=False)                   # warm-up: compiled code loaded before the timing
         t0 = time.perf_counter()
         res = simulate(scene, progress=False)
         wall = time.perf_counter() - t0
@@ -188,19 +191,21 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
 def _readme(df: pd.DataFrame, eq: pd.DataFrame, bw: float, path: Path) -> None:
     one = df[df["threads"] == 1]
     big = one[one["particles"] == one["particles"].max()].iloc[0]
-    el = one[(one["material"] == "elastic") & (one["particles"] >= 100_000)]["bond_updates_per_s"].min()
-    pl = one[(one["material"] == "elastoplastic") & (one["particles"] >= 100_000)]["bond_updates_per_s"].min()
-    rate = df[df["particles"] >= 100_000].pivot_table(index="material", columns="threads", values="bond_updates_per_s",
+    el = one[(one["material"] == "elastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
+    pl = one[(one["material"] == "elastoplastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
+    rate = df[df["particles"] >= LARGE].pivot_table(index="material", columns="threads", values="bond_updates_per_s",
                                                        aggfunc="min")
     speedup = ", ".join(f"{m} {rate.loc[m, 2] / rate.loc[m, 1]:.2f}x" for m in rate.index)
+    el2 = rate.loc["elastic", 2]
     text = [
         "# Performance", "",
         f"Single-thread STREAM triad on this machine: {bw:.2f} GB/s (measured in the same run).",
-        f"Elastic kernel at >= 1e5 particles: {el:.3g} bond updates/s; elasto-plastic: {pl:.3g}/s "
+        f"Elastic kernel at ~1e5 particles and more: {el:.3g} bond updates/s; elasto-plastic: {pl:.3g}/s "
         f"(targets 3e7 and 1.5e7). Largest scene: {int(big['particles'])} particles set up in "
         f"{big['setup_s']:.1f} s, {big['bytes_per_bond']:.0f} B per bond and {big['bytes_per_particle']:.0f} B "
         f"per particle of model arrays, achieved {100 * big['bandwidth_fraction']:.0f} % of the triad bandwidth.",
-        "", f"Two threads against one (>= 1e5 particles, same run): {speedup} (target 1.6x). Each thread scatters "
+        "", f"Two threads against one (~1e5 particles and more, same run): {speedup} (target 1.6x); elastic on "
+        f"two threads {el2:.3g} bond updates/s. Each thread scatters "
         "into its own force slice over the particle range its chunk of bonds touches; the slices are summed "
         "afterwards, a pass that the memory-bound elastic kernel feels most.", "",
         "T1 at equal accuracy (peak against the converged reference, to 12 ms):", "",
