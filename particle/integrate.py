@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -35,7 +35,6 @@ class Stepper:
     f_prev: np.ndarray = None
     u_prev: np.ndarray = None
     scale: float = 0.0
-    log: list = field(default_factory=list)
 
     def __post_init__(self):
         m = self.model

@@ -50,10 +50,6 @@ class LoadSet:
     base: list[np.ndarray]
     history: list[History]
 
-    def at(self, t: float, F: np.ndarray) -> None:
-        """Add the external forces at time t into the flat force array F."""
-        for d, b, h in zip(self.dofs, self.base, self.history):
-            F[d] += h(t) * b
 
 
 @dataclass
