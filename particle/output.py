@@ -14,18 +14,21 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+def atomic_write_bytes(path: str | Path, data: bytes, sync: bool = True) -> None:
+    """Write to a temporary file beside `path`, then rename: readers see the old or the new file,
+    never a part. `sync` also flushes it to disk first (survives a power cut, not only a kill)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "wb") as fh:
         fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
+        if sync:
+            fh.flush()
+            os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
-def atomic_write_text(path: str | Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
+def atomic_write_text(path: str | Path, text: str, sync: bool = True) -> None:
+    atomic_write_bytes(path, text.encode(), sync)
 
 
 def write_history(path: str | Path, t: np.ndarray, columns: Mapping[str, np.ndarray],
@@ -107,13 +110,13 @@ class FrameWriter:
         mesh = meshio.Mesh(pts, [(k, np.asarray(c)) for k, c in cells],
                            point_data={k: np.asarray(v) for k, v in point_data.items()},
                            cell_data={k: [np.asarray(a) for a in v] for k, v in cell_data.items()})
-        meshio.write(tmp, mesh, file_format="vtu", binary=True)
+        meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=None)   # zlib cost 2/3 of the write
         os.replace(tmp, path)
         self.entries.append((float(t), f"frames/{name}"))
         self._write_pvd()
 
     def _write_pvd(self) -> None:
         rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>' for t, f in self.entries)
-        atomic_write_text(self.out / "frames.pvd",
-                          '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
-                          f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+                f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+        atomic_write_text(self.out / "frames.pvd", text, sync=False)     # rewritten after every frame
