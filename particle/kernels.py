@@ -22,14 +22,15 @@ import numpy as np
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _scatter(F, i, j, a, c, sx, sy, sr, fx, fy, m):
-    """F_i += a (fx, fy, m); F_j += c (-sx fx, -sy fy, sr m): the bond's force on i and on (the image of) j."""
-    F[i, 0] += a * fx
-    F[i, 1] += a * fy
-    F[i, 2] += a * m
-    F[j, 0] -= c * sx * fx
-    F[j, 1] -= c * sy * fy
-    F[j, 2] += c * sr * m
+def _scatter(Fi, Fj, i, j, a, c, sx, sy, sr, fx, fy, m):
+    """Fi[i] += a (fx, fy, m); Fj[j] += c (-sx fx, -sy fy, sr m): the bond's force on i and on (the image
+    of) j, each into its target array."""
+    Fi[i, 0] += a * fx
+    Fi[i, 1] += a * fy
+    Fi[i, 2] += a * m
+    Fj[j, 0] -= c * sx * fx
+    Fj[j, 1] -= c * sy * fy
+    Fj[j, 2] += c * sr * m
 
 
 @functools.lru_cache(maxsize=None)
@@ -38,13 +39,14 @@ def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False)
     kernel(U, F, <bond arrays>, A, par, st, sn, tau, Fth, lo, hi) adds the bond forces into F and
     returns (stored, dissipated) energy [J]. Law, kinematics and threading are bound at compile time
     (no per-call dispatch; unused branches are removed). Threaded: the bonds are split into
-    Fth.shape[0] chunks, one per thread, each scattering into its own slice Fth[t] over the particle
-    range [lo[t], hi[t]) it touches (no races), summed into F afterwards; serial: Fth, lo, hi unused."""
+    Fth.shape[0] chunks, one per thread; a thread adds straight into F for the particles only its
+    chunk touches and into its own slice Fth[t] for the few `shared` ones (listed in `lo`), which are
+    summed into F afterwards (no races). Serial: Fth, lo, hi unused."""
     corot = bool(corotational)
     threaded = bool(parallel)
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
-    def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau, Fth, lo, hi):
+    def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau, Fth, shared_list, shared):
         nt = Fth.shape[0] if threaded else 1
         n = bi.shape[0]
         chunk = (n + nt - 1) // nt
@@ -53,7 +55,10 @@ def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False)
         for t in nb.prange(nt):
             Ft = Fth[t] if threaded else F
             if threaded:
-                Ft[lo[t]:hi[t], :] = 0.0
+                for q in range(shared_list.shape[0]):
+                    Ft[shared_list[q], 0] = 0.0
+                    Ft[shared_list[q], 1] = 0.0
+                    Ft[shared_list[q], 2] = 0.0
             stored = 0.0
             dissipated = 0.0
             for b in range(t * chunk, min(n, (t + 1) * chunk)):
@@ -80,31 +85,39 @@ def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False)
                 stored += e_s * vol
                 dissipated += e_d * vol
                 N, S = A * s_n, A * s_t * arm
-                _scatter(Ft, i, j, ki[b], kj[b], sx[b], sy[b], sr[b], N * nx - S * ny, N * ny + S * nx,
-                         0.5 * r * A * s_t)
+                fx, fy, m = N * nx - S * ny, N * ny + S * nx, 0.5 * r * A * s_t
+                if threaded:
+                    Fi = Ft if shared[i] else F
+                    Fj = Ft if shared[j] else F
+                else:
+                    Fi = F
+                    Fj = F
+                _scatter(Fi, Fj, i, j, ki[b], kj[b], sx[b], sy[b], sr[b], fx, fy, m)
             es[t] = stored
             ed[t] = dissipated
         if threaded:
-            for p in nb.prange(F.shape[0]):
+            for q in range(shared_list.shape[0]):
+                p = shared_list[q]
                 for t in range(nt):
-                    if lo[t] <= p < hi[t]:
-                        for d in range(3):
-                            F[p, d] += Fth[t, p, d]
+                    for d in range(3):
+                        F[p, d] += Fth[t, p, d]
         return es.sum(), ed.sum()
     return kernel
 
 
-def chunk_ranges(bi: np.ndarray, bj: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per thread chunk of bonds (as `bond_kernel` splits them): the particle range [lo, hi) it touches."""
+def shared_particles(bi: np.ndarray, bj: np.ndarray, n_particles: int, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    """Particles touched by more than one thread's chunk of bonds (as `bond_kernel` splits them):
+    (their indices, a per-particle 0/1 mask)."""
     n = len(bi)
     chunk = (n + threads - 1) // threads
-    lo, hi = np.zeros(threads, np.int64), np.zeros(threads, np.int64)
+    owners = np.zeros(n_particles, np.int64)
     for t in range(threads):
-        s = slice(t * chunk, min(n, (t + 1) * chunk))
-        if s.start < s.stop:
-            lo[t] = min(bi[s].min(), bj[s].min())
-            hi[t] = max(bi[s].max(), bj[s].max()) + 1
-    return lo, hi
+        touched = np.zeros(n_particles, bool)
+        touched[bi[t * chunk:(t + 1) * chunk]] = True
+        touched[bj[t * chunk:(t + 1) * chunk]] = True
+        owners += touched
+    mask = (owners > 1).astype(np.uint8)
+    return np.flatnonzero(mask).astype(np.int64), mask
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")

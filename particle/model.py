@@ -29,11 +29,11 @@ class BondGroup:
     sn: np.ndarray
     tau: np.ndarray
 
-    def ranges(self, threads: int) -> tuple[np.ndarray, np.ndarray]:
-        """Particle ranges touched by each thread's chunk of these bonds (cached per thread count)."""
-        cache = self.__dict__.setdefault("_ranges", {})
+    def shared(self, n_particles: int, threads: int) -> tuple[np.ndarray, np.ndarray]:
+        """Particles touched by more than one thread's chunk of these bonds (cached per thread count)."""
+        cache = self.__dict__.setdefault("_shared", {})
         if threads not in cache:
-            cache[threads] = kernels.chunk_ranges(self.arrays["i"], self.arrays["j"], threads)
+            cache[threads] = kernels.shared_particles(self.arrays["i"], self.arrays["j"], n_particles, threads)
         return cache[threads]
 
     def args(self) -> tuple:
@@ -92,8 +92,8 @@ class Model:
         buf = self._buffer if threaded else F[None]
         for g in self.groups if groups is None else groups:
             kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot, threaded)
-            lo, hi = g.ranges(self.threads)
-            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau, buf, lo, hi)
+            shared_list, shared = g.shared(len(U), self.threads)
+            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau, buf, shared_list, shared)
             stored += s
             dissipated += d
         return stored, dissipated

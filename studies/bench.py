@@ -34,14 +34,15 @@ MATERIALS = {
 }
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _triad(a, b, c, s):
-    for i in range(a.shape[0]):
+    for i in nb.prange(a.shape[0]):
         a[i] = b[i] + s * c[i]
 
 
-def stream_triad(n: int = 20_000_000, repeat: int = 5) -> float:
-    """Single-thread STREAM triad a = b + s c; bandwidth [GB/s] counting 3 x 8 bytes per element (median)."""
+def stream_triad(threads: int = 1, n: int = 20_000_000, repeat: int = 5) -> float:
+    """STREAM triad a = b + s c on `threads` threads; bandwidth [GB/s] counting 3 x 8 bytes per element (median)."""
+    nb.set_num_threads(threads)
     a, b, c = np.zeros(n), np.random.rand(n), np.random.rand(n)
     _triad(a, b, c, 3.0)
     times = []
@@ -49,6 +50,7 @@ def stream_triad(n: int = 20_000_000, repeat: int = 5) -> float:
         t = time.perf_counter()
         _triad(a, b, c, 3.0)
         times.append(time.perf_counter() - t)
+    nb.set_num_threads(1)
     return 24.0 * n / np.median(times) / 1e9
 
 
@@ -133,8 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    bw = stream_triad()
-    print(f"STREAM triad (1 thread): {bw:.2f} GB/s", file=sys.stderr)
+    bw, bw2 = stream_triad(1), stream_triad(2)
+    print(f"STREAM triad: {bw:.2f} GB/s (1 thread), {bw2:.2f} GB/s (2 threads)", file=sys.stderr)
     sizes = [1_000, 10_000, 100_000] + ([] if args.quick else [1_000_000])
     rows = []
     for material in MATERIALS:
@@ -157,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     _markdown(df, out / "table.md")
     _markdown(eq, out / "equal_accuracy.md")
     _figure(df, out / "throughput.png")
-    _readme(df, eq, bw, out / "README.md")
+    _readme(df, eq, bw, bw2, out / "README.md")
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -188,7 +190,7 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def _readme(df: pd.DataFrame, eq: pd.DataFrame, bw: float, path: Path) -> None:
+def _readme(df: pd.DataFrame, eq: pd.DataFrame, bw: float, bw2: float, path: Path) -> None:
     one = df[df["threads"] == 1]
     big = one[one["particles"] == one["particles"].max()].iloc[0]
     el = one[(one["material"] == "elastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
@@ -199,15 +201,17 @@ def _readme(df: pd.DataFrame, eq: pd.DataFrame, bw: float, path: Path) -> None:
     el2 = rate.loc["elastic", 2]
     text = [
         "# Performance", "",
-        f"Single-thread STREAM triad on this machine: {bw:.2f} GB/s (measured in the same run).",
+        f"STREAM triad on this machine: {bw:.2f} GB/s on one thread, {bw2:.2f} GB/s on two "
+        f"({bw2 / bw:.2f}x; measured in the same run).",
         f"Elastic kernel at ~1e5 particles and more: {el:.3g} bond updates/s; elasto-plastic: {pl:.3g}/s "
         f"(targets 3e7 and 1.5e7). Largest scene: {int(big['particles'])} particles set up in "
         f"{big['setup_s']:.1f} s, {big['bytes_per_bond']:.0f} B per bond and {big['bytes_per_particle']:.0f} B "
         f"per particle of model arrays, achieved {100 * big['bandwidth_fraction']:.0f} % of the triad bandwidth.",
         "", f"Two threads against one (~1e5 particles and more, same run): {speedup} (target 1.6x); elastic on "
-        f"two threads {el2:.3g} bond updates/s. Each thread scatters "
-        "into its own force slice over the particle range its chunk of bonds touches; the slices are summed "
-        "afterwards, a pass that the memory-bound elastic kernel feels most.", "",
+        f"two threads {el2:.3g} bond updates/s. A thread adds "
+        "straight into the forces of the particles only its chunk of bonds touches and into a private slice for "
+        "the few shared ones, summed afterwards; the memory-bound elastic kernel is capped by the two-thread "
+        "bandwidth gain above.", "",
         "T1 at equal accuracy (peak against the converged reference, to 12 ms):", "",
     ]
     for _, r in eq.iterrows():
