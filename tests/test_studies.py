@@ -1,4 +1,5 @@
-"""Studies: a --quick run of the cheap studies into a temporary reports folder, and the Dask executor."""
+"""Studies: a --quick run of every study into a temporary reports folder, headline checks, and the
+Dask executor."""
 from __future__ import annotations
 
 import json
@@ -16,16 +17,16 @@ from studies.accuracy_cost import pareto
 from studies.report import fmt
 
 pytestmark = pytest.mark.slow
-CHEAP = ("boundary", "convergence", "beta", "weight_shape")
+STUDIES = ("boundary", "convergence", "beta", "weight_shape", "mesh_dependence", "rc_beam", "accuracy_cost")
 
 
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory):
-    """Reports of the cheap studies (quick sweep); runs come from the shared cache (runs/cache) or are run."""
+    """Reports of every study (quick sweep); runs come from the shared cache (runs/cache) or are run."""
     root = tmp_path_factory.mktemp("reports")
     mp = pytest.MonkeyPatch()
     mp.setenv("STUDIES_REPORTS", str(root))
-    assert main(["run", *CHEAP, "--quick", "--quiet"]) == 0
+    assert main(["run", *STUDIES, "--quick", "--quiet"]) == 0
     yield root
     mp.undo()
 
@@ -34,7 +35,7 @@ def table(reports, study, name="table"):
     return pd.read_csv(reports / study / f"{name}.csv")
 
 
-@pytest.mark.parametrize("study", CHEAP)
+@pytest.mark.parametrize("study", STUDIES)
 def test_tables_figures_and_readme_are_written(reports, study):
     out = reports / study
     for f in ("table.csv", "table.md", "README.md", "headline.json"):
@@ -45,7 +46,9 @@ def test_tables_figures_and_readme_are_written(reports, study):
 
 
 @pytest.mark.parametrize("study, name, rows", [("boundary", "table", 4), ("beta", "table", 12),
-                                               ("weight_shape", "table", 8), ("convergence", "gci", 2)])
+                                               ("weight_shape", "table", 8), ("convergence", "gci", 2),
+                                               ("mesh_dependence", "table", 12), ("mesh_dependence", "spread", 6),
+                                               ("accuracy_cost", "table", 8)])
 def test_every_table_number_came_from_a_run(reports, study, name, rows):
     df = table(reports, study, name)
     assert len(df) >= rows
@@ -81,6 +84,25 @@ def test_headline_treatment_brings_the_result_closer_to_the_series(reports):
         for q in ("peak", "period"):
             col = f"{q} err vs Timoshenko [%]"
             assert abs(d.loc[(n, "on"), col]) < abs(d.loc[(n, "off"), col])
+
+
+def test_headline_mesh_dependence(reports):
+    # same criteria as tests/test_tension.py: DEM peak = 0.9 ft x section = 1.8 kN within 3 %; the DEM
+    # dissipation grows with the particle size; the crack band's does not (10 %)
+    df = table(reports, "mesh_dependence")
+    dem = df[df["method"] == "DEM"]
+    assert np.all(np.abs(dem["peak force [kN]"] / 1.8 - 1) < 0.03)
+    assert dem.sort_values("N")["dissipated [J]"].is_monotonic_decreasing
+    spread = table(reports, "mesh_dependence", "spread").set_index("method")
+    assert spread.loc["DEM crack band", "dissipated spread [%]"] < 10
+
+
+def test_headline_rc_beam(reports):
+    # every RC run balances its energy within 2 % (tests/test_rc_beam.py); the paper comparison is filled
+    df = table(reports, "rc_beam")
+    assert np.all(df["energy error [%]"] < 2.0)
+    paper = table(reports, "rc_beam", "paper_comparison")
+    assert np.isfinite(paper["paper (approx.)"]).all() and paper["ours"].notna().sum() >= 6
 
 
 def test_gci_recovers_order_and_limit_of_a_known_sequence():
