@@ -29,14 +29,12 @@ class State:
 
 
 def _bond_locator(model: Model, ids: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
-    """For each group: (group number, local bond indices, position in `ids`)."""
+    """For each group: (group number, local bond indices, position in `ids`); `ids` sorted ascending."""
     out = []
     for k, g in enumerate(model.groups):
         hit = np.isin(g.index, ids)
         if hit.any():
-            pos = np.searchsorted(ids, g.index[hit]) if np.all(np.diff(ids) > 0) else \
-                np.array([int(np.flatnonzero(ids == x)[0]) for x in g.index[hit]])
-            out.append((k, np.flatnonzero(hit), pos))
+            out.append((k, np.flatnonzero(hit), np.searchsorted(ids, g.index[hit])))
     return out
 
 

@@ -460,12 +460,7 @@ def _support(name: str, d: dict, box, bodies) -> Support:
 def _weaken(name: str, d: dict, box) -> Weaken:
     p = f"weaken.{name}"
     S.keys(d, ("line", "factor"), p)
-    line = S.table(d["line"] if "line" in d else _missing(f"{p}.line"), f"{p}.line")
-    S.keys(line, ("x", "y"), f"{p}.line")
-    if len(line) != 1:
-        raise SceneError(f"{p}.line", line, "must give exactly one of x = value or y = value")
-    axis = next(iter(line))
-    at = S.number(line, axis, f"{p}.line")
+    axis, at = _line(d, p)
     k = 0 if axis == "x" else 1
     if not box[k] < at < box[k + 2]:
         raise SceneError(f"{p}.line.{axis}", at, f"must cut the bodies: strictly between {box[k]:g} and {box[k + 2]:g}")
@@ -549,12 +544,7 @@ def _probe(name: str, d: dict, box) -> Probe:
     if kind == "energy":
         return Probe(name, kind, None, S.choice(d, "component", p, ENERGY_TERMS))
     if kind == "section_force":
-        line = S.table(d.get("line", None) if "line" in d else _missing(f"{p}.line"), f"{p}.line")
-        S.keys(line, ("x", "y"), f"{p}.line")
-        if len(line) != 1:
-            raise SceneError(f"{p}.line", line, "must give exactly one of x = value or y = value")
-        ax, val = next(iter(line.items()))
-        at = S.number(line, ax, f"{p}.line")
+        ax, at = _line(d, p)
         k = 0 if ax == "x" else 1
         if not box[k] - tol <= at <= box[k + 2] + tol:
             raise SceneError(f"{p}.line.{ax}", at, f"must cut the bodies: between {box[k]:g} and {box[k + 2]:g}")
@@ -570,8 +560,16 @@ def _probe(name: str, d: dict, box) -> Probe:
     return Probe(name, kind, at, S.choice(d, "component", p, comps, comps[0] if len(comps) == 1 else S._MISSING))
 
 
-def _missing(field_: str):
-    raise SceneError(field_, None, "is required")
+def _line(d: dict, p: str) -> tuple[str, float]:
+    """A straight line `line = {x = a}` or `{y = a}`: (axis, a)."""
+    if "line" not in d:
+        raise SceneError(f"{p}.line", None, "is required: {x = value} or {y = value}")
+    line = S.table(d["line"], f"{p}.line")
+    S.keys(line, ("x", "y"), f"{p}.line")
+    if len(line) != 1:
+        raise SceneError(f"{p}.line", line, "must give exactly one of x = value or y = value")
+    axis = next(iter(line))
+    return axis, S.number(line, axis, f"{p}.line")
 
 
 def _solver(d: dict) -> Solver:

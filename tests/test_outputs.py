@@ -42,7 +42,7 @@ def test_summary_is_complete_and_names_the_model_choices(run_dir):
     s = json.loads((run_dir / "summary.json").read_text())
     assert s["status"] == "complete" and s["reason"] is None
     assert s["counts"]["particles"] == 200
-    assert s["steps"] == s["steps_done"] - 1 or s["steps_done"] >= s["steps"]
+    assert s["steps_done"] == s["steps"] + 1          # states t_0 .. t_N, all advanced through
     assert s["choices"]["moment_arm"].startswith("r0/2")
     assert s["probes"]["load_point_v"]["unit"] == "m"
     assert s["energy"]["max_rel_error"] < 0.005
