@@ -19,6 +19,9 @@ from .model import Model
 from .probes import State
 
 
+BLOCK = 500        # longest run of steps between checks for a signal or a progress line
+
+
 class Unstable(RuntimeError):
     """The run went unstable; the message names step, time, particle and quantity."""
 
@@ -56,6 +59,28 @@ class Stepper:
         if self.f_prev is None:
             self.f_prev = np.zeros(len(self.load_dofs))
             self.u_prev = np.zeros(len(self.load_dofs))
+
+    def steps(self, n: int) -> None:
+        """Advance n steps without records: one compiled call for a model of one bond group (the
+        same operations in the same order as `step`, so the same numbers), else `step` n times."""
+        m = self.model
+        if len(m.groups) != 1:
+            for _ in range(n):
+                self.step(False)
+            return
+        g = m.groups[0]
+        threaded = m.threads > 1 and g.n >= m.parallel_min_bonds
+        run = kernels.block_driver(g.law.stress, g.law.energy, m.corotational, threaded)
+        factors = np.array([[h((self.n + s) * self.dt) for h in m.loads.history] for s in range(n)],
+                           float).reshape(n, len(m.loads.history))
+        done, self.external, kinetic, strain, dissipated, self.scale, bad = run(
+            n, self.n, self.U, self.V, self.F, self.inv, self.free, self.dt, self.load_dofs, self.base, factors,
+            self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external, *g.args(), m.area, g.par, g.st,
+            g.sn, g.tau)
+        self.n += done - 1
+        if bad:
+            self._check(self.n * self.dt, kinetic, strain, dissipated)
+        self.n += 1
 
     def step(self, record: bool) -> State | None:
         """Advance from t_n to t_(n+1); return the state at t_n if `record`."""
@@ -108,9 +133,13 @@ def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[St
     while stepper.n <= n_steps:
         if stop():
             return "interrupted"
-        state = stepper.step(stepper.n % every == 0 or stepper.n == n_steps)
-        if state is not None:
-            on_state(state)
+        n = stepper.n
+        if n % every == 0 or n == n_steps:
+            on_state(stepper.step(True))
+        else:                           # up to the next record, checkpoint or block end: no callbacks between
+            nxt = min((n // every + 1) * every, n_steps, n + BLOCK,
+                      (n // checkpoint_every + 1) * checkpoint_every if checkpoint is not None else n_steps)
+            stepper.steps(nxt - n)
         if checkpoint is not None and stepper.n % checkpoint_every == 0 and stepper.n <= n_steps:
             checkpoint(stepper)
         now = time.perf_counter()

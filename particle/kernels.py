@@ -21,103 +21,102 @@ import numba as nb
 import numpy as np
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _scatter(Fi, Fj, i, j, a, c, sx, sy, sr, fx, fy, m):
-    """Fi[i] += a (fx, fy, m); Fj[j] += c (-sx fx, -sy fy, sr m): the bond's force on i and on (the image
-    of) j, each into its target array."""
-    Fi[i, 0] += a * fx
-    Fi[i, 1] += a * fy
-    Fi[i, 2] += a * m
-    Fj[j, 0] -= c * sx * fx
-    Fj[j, 1] -= c * sy * fy
-    Fj[j, 2] += c * sr * m
+CHUNKS = 8      # fixed chunking of every bond group (see `chunk_layout`): the bond order, and so the
+                # round-off, do not depend on the machine or the thread count
+
+
+def chunk_layout(i: np.ndarray, j: np.ndarray, n_particles: int, chunks: int = CHUNKS
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Order bonds (sorted by i) for race-free threads: `chunks` ranges of particles with about equal
+    bond counts; chunk t holds the bonds whose i it owns, first those whose j it owns too ("own"), then
+    the rest ("cross", whose j-forces a thread stores per bond for a serial scatter afterwards).
+
+    Returns (permutation of the bonds, starts (chunks + 1), mids (chunks): own bonds of chunk t are
+    starts[t]:mids[t], cross bonds mids[t]:starts[t + 1], and coff (chunks): offset of chunk t's cross
+    bonds in the scatter buffer)."""
+    n = len(i)
+    cuts = np.array([i[min(n - 1, t * n // chunks)] for t in range(1, chunks)] if n else [], np.int64)
+    owner = np.searchsorted(cuts, np.arange(n_particles), side="right")
+    oi, cross = owner[i], owner[i] != owner[j]
+    perm = np.lexsort((cross, oi))                      # stable: keeps the (i, j) order inside each part
+    counts = np.bincount(oi, minlength=chunks)
+    n_cross = np.bincount(oi[cross], minlength=chunks)
+    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    coff = np.concatenate([[0], np.cumsum(n_cross)[:-1]]).astype(np.int64)
+    return perm, starts, (starts[1:] - n_cross).astype(np.int64), coff
 
 
 @functools.lru_cache(maxsize=None)
 def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False):
     """The compiled force kernel of one spring law:
-    kernel(U, F, <bond arrays>, A, par, st, sn, tau, Fth, lo, hi) adds the bond forces into F and
-    returns (stored, dissipated) energy [J]. Law, kinematics and threading are bound at compile time
-    (no per-call dispatch; unused branches are removed). Threaded: the bonds are split into
-    Fth.shape[0] chunks, one per thread; a thread adds straight into F for the particles only its
-    chunk touches and into its own slice Fth[t] for the few `shared` ones (listed in `lo`), which are
-    summed into F afterwards (no races). Serial: Fth, lo, hi unused."""
+    kernel(U, F, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau) adds the bond forces into F
+    and returns (stored, dissipated) energy [J]. Law, kinematics and threading are bound at compile time
+    (no per-call dispatch; unused branches are removed). Serial: one pass over the bonds in order.
+    Threaded: the chunks of `chunk_layout` in parallel; a thread writes the forces on the particles its
+    chunk owns straight into F and the j-forces of its cross bonds into C, scattered into F afterwards
+    (no races, no per-bond test)."""
     corot = bool(corotational)
     threaded = bool(parallel)
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
-    def kernel(U, F, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau, Fth, shared_list, shared):
-        nt = Fth.shape[0] if threaded else 1
-        n = bi.shape[0]
-        chunk = (n + nt - 1) // nt
-        es = np.zeros(nt)
-        ed = np.zeros(nt)
-        for t in nb.prange(nt):
-            Ft = Fth[t] if threaded else F
-            if threaded:
-                for q in range(shared_list.shape[0]):
-                    Ft[shared_list[q], 0] = 0.0
-                    Ft[shared_list[q], 1] = 0.0
-                    Ft[shared_list[q], 2] = 0.0
+    def kernel(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
+        nc = starts.shape[0] - 1 if threaded else 1
+        es = np.zeros(nc)
+        ed = np.zeros(nc)
+        for t in nb.prange(nc):
             stored = 0.0
             dissipated = 0.0
-            for b in range(t * chunk, min(n, (t + 1) * chunk)):
-                i, j = bi[b], bj[b]
-                exb, eyb, r = ex[b], ey[b], r0[b]
-                dux = sx[b] * U[j, 0] - U[i, 0]
-                duy = sy[b] * U[j, 1] - U[i, 1]
-                rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
-                if corot:
-                    dx, dy = r * exb + dux, r * eyb + duy
-                    l = math.sqrt(dx * dx + dy * dy)
-                    eps = (l - r) / r
-                    gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
-                    nx, ny, arm = dx / l, dy / l, r / l
-                else:
-                    eps = (dux * exb + duy * eyb) / r
-                    gam = (duy * exb - dux * eyb) / r - rot
-                    nx, ny, arm = exb, eyb, 1.0
-                s_n, s_t = law(b, eps, gam, par, st)
-                sn[b] = s_n
-                tau[b] = s_t
-                e_s, e_d = energy(b, s_n, s_t, par, st)
-                vol = 0.5 * A * r * (ki[b] + kj[b])
-                stored += e_s * vol
-                dissipated += e_d * vol
-                N, S = A * s_n, A * s_t * arm
-                fx, fy, m = N * nx - S * ny, N * ny + S * nx, 0.5 * r * A * s_t
-                if threaded:
-                    Fi = Ft if shared[i] else F
-                    Fj = Ft if shared[j] else F
-                else:
-                    Fi = F
-                    Fj = F
-                _scatter(Fi, Fj, i, j, ki[b], kj[b], sx[b], sy[b], sr[b], fx, fy, m)
+            for part in range(2 if threaded else 1):
+                lo = (starts[t] if part == 0 else mids[t]) if threaded else 0
+                hi = (mids[t] if part == 0 else starts[t + 1]) if threaded else bi.shape[0]
+                base = coff[t] - mids[t] if threaded else 0
+                for b in range(lo, hi):
+                    i, j = bi[b], bj[b]
+                    exb, eyb, r = ex[b], ey[b], r0[b]
+                    dux = sx[b] * U[j, 0] - U[i, 0]
+                    duy = sy[b] * U[j, 1] - U[i, 1]
+                    rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+                    if corot:
+                        dx, dy = r * exb + dux, r * eyb + duy
+                        l = math.sqrt(dx * dx + dy * dy)
+                        eps = (l - r) / r
+                        gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
+                        nx, ny, arm = dx / l, dy / l, r / l
+                    else:
+                        eps = (dux * exb + duy * eyb) / r
+                        gam = (duy * exb - dux * eyb) / r - rot
+                        nx, ny, arm = exb, eyb, 1.0
+                    s_n, s_t = law(b, eps, gam, par, st)
+                    sn[b] = s_n
+                    tau[b] = s_t
+                    e_s, e_d = energy(b, s_n, s_t, par, st)
+                    vol = 0.5 * A * r * (ki[b] + kj[b])
+                    stored += e_s * vol
+                    dissipated += e_d * vol
+                    N, S = A * s_n, A * s_t * arm
+                    fx, fy, m = N * nx - S * ny, N * ny + S * nx, 0.5 * r * A * s_t
+                    c, d = ki[b], kj[b]
+                    F[i, 0] += c * fx
+                    F[i, 1] += c * fy
+                    F[i, 2] += c * m
+                    if part == 0:
+                        F[j, 0] -= d * sx[b] * fx
+                        F[j, 1] -= d * sy[b] * fy
+                        F[j, 2] += d * sr[b] * m
+                    else:
+                        q = base + b
+                        C[q, 0] = -d * sx[b] * fx
+                        C[q, 1] = -d * sy[b] * fy
+                        C[q, 2] = d * sr[b] * m
             es[t] = stored
             ed[t] = dissipated
-        if threaded:
-            for q in range(shared_list.shape[0]):
-                p = shared_list[q]
-                for t in range(nt):
-                    for d in range(3):
-                        F[p, d] += Fth[t, p, d]
+        for t in range(nc if threaded else 0):
+            for b in range(mids[t], starts[t + 1]):
+                q = coff[t] - mids[t] + b
+                for k in range(3):
+                    F[bj[b], k] += C[q, k]
         return es.sum(), ed.sum()
     return kernel
-
-
-def shared_particles(bi: np.ndarray, bj: np.ndarray, n_particles: int, threads: int) -> tuple[np.ndarray, np.ndarray]:
-    """Particles touched by more than one thread's chunk of bonds (as `bond_kernel` splits them):
-    (their indices, a per-particle 0/1 mask)."""
-    n = len(bi)
-    chunk = (n + threads - 1) // threads
-    owners = np.zeros(n_particles, np.int64)
-    for t in range(threads):
-        touched = np.zeros(n_particles, bool)
-        touched[bi[t * chunk:(t + 1) * chunk]] = True
-        touched[bj[t * chunk:(t + 1) * chunk]] = True
-        owners += touched
-    mask = (owners > 1).astype(np.uint8)
-    return np.flatnonzero(mask).astype(np.int64), mask
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -178,3 +177,34 @@ def forces_numpy(U: np.ndarray, g: dict, A: float, E: np.ndarray, G: np.ndarray)
         F[:, k] += np.bincount(i, g["ki"] * f[:, k], len(U))
         F[:, k] += np.bincount(j, sign[k] * g["kj"] * s[:, k] * f[:, k], len(U))
     return F
+
+
+@functools.lru_cache(maxsize=None)
+def block_driver(law, energy, corotational: bool = False, parallel: bool = False):
+    """Steps without records, compiled whole for a model of one bond group (Stepper.step, repeated):
+    run(n, n0, U, V, F, inv_inertia, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
+    <bond_kernel arguments after (U, F)>) -> (steps done, external work, kinetic, strain, dissipated,
+    scale, bad) with factors[s] the load factors of step n0 + s and bad = 0 (fine), 1 (non-finite energy)
+    or 2 (energy growth, Integrate's check), on which it stops after that step."""
+    force = bond_kernel(law, energy, corotational, parallel)
+
+    @nb.njit(cache=True, nogil=True, error_model="numpy")
+    def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
+            starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
+        kinetic = strain = dissipated = 0.0
+        Ff, Uf = F.reshape(-1), U.reshape(-1)
+        for s in range(n):
+            F[:] = 0.0
+            strain, dissipated = force(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A,
+                                       par, st, sn, tau)
+            external += external_forces(Ff, Uf, dofs, base, factors[s], moving_pos, f_prev, u_prev)
+            kinetic = advance(U, V, F, inv, free, dt, n0 + s == 0)
+            total = kinetic + strain + dissipated
+            if n0 + s == 0:
+                scale = total
+            if not math.isfinite(total):
+                return s + 1, external, kinetic, strain, dissipated, scale, 1
+            if n0 + s >= 10 and total > 2.0 * max(external, scale) + 1e-30:
+                return s + 1, external, kinetic, strain, dissipated, scale, 2
+        return n, external, kinetic, strain, dissipated, scale, 0
+    return run

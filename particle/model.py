@@ -4,7 +4,7 @@ All physics choices are resolved here once; the integrator only calls `internal_
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -16,11 +16,13 @@ from .scene import History, Scene, SceneError
 from .selection import select
 
 BOND_FIELDS = ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "ki", "kj")
+PARALLEL_MIN_BONDS = 4_000      # below this a group's kernel runs serially (starting threads costs ~10 us a call)
 
 
 @dataclass
 class BondGroup:
-    """Bonds sharing one spring law: their arrays, parameters, state and last stresses."""
+    """Bonds sharing one spring law, in the order of `kernels.chunk_layout`: their arrays, parameters,
+    state, last stresses, and the chunk bounds of the threaded kernel."""
     law: Law
     index: np.ndarray                 # positions of these bonds in the model's Bonds table
     arrays: dict[str, np.ndarray]
@@ -28,18 +30,17 @@ class BondGroup:
     st: np.ndarray
     sn: np.ndarray
     tau: np.ndarray
+    chunks: tuple[np.ndarray, np.ndarray, np.ndarray]     # starts, mids, coff
+    cross: np.ndarray                 # (cross bonds, 3) j-forces of the cross bonds (threaded kernel)
 
-    def shared(self, n_particles: int, threads: int) -> tuple[np.ndarray, np.ndarray]:
-        """Particles touched by more than one thread's chunk of these bonds (cached per thread count)."""
-        cache = self.__dict__.setdefault("_shared", {})
-        if threads not in cache:
-            cache[threads] = kernels.shared_particles(self.arrays["i"], self.arrays["j"], n_particles, threads)
-        return cache[threads]
+    @property
+    def n(self) -> int:
+        return len(self.index)
 
     def args(self) -> tuple:
-        """The bond arrays in kernel order (built once)."""
+        """The kernel arguments after (U, F): chunk bounds, scatter buffer, bond arrays (built once)."""
         if not hasattr(self, "_args"):
-            self._args = tuple(self.arrays[k] for k in BOND_FIELDS)
+            self._args = (*self.chunks, self.cross, *(self.arrays[k] for k in BOND_FIELDS))
         return self._args
 
 
@@ -65,16 +66,18 @@ class Model:
     corotational: bool
     choices: dict = field(default_factory=dict)
     threads: int = 1
-    _buffer: np.ndarray | None = None
+    parallel_min_bonds: int = PARALLEL_MIN_BONDS
 
     def set_threads(self, n: int) -> None:
-        """Run the bond kernels on n threads (1 = serial); results agree with serial to round-off."""
+        """Run the bond kernels of groups with at least `parallel_min_bonds` bonds on n threads (1 =
+        serial; smaller groups stay serial, where starting threads costs more than it saves); results
+        agree with serial to round-off."""
         import numba
         if not 1 <= n <= numba.config.NUMBA_NUM_THREADS:
             raise ValueError(f"threads = {n}: must be between 1 and {numba.config.NUMBA_NUM_THREADS} "
                              "(the cores numba sees)")
         numba.set_num_threads(n)
-        self.threads, self._buffer = n, None
+        self.threads = n
 
     @property
     def n_dofs(self) -> int:
@@ -86,14 +89,10 @@ class Model:
         return the stored (strain) and dissipated energy [J]."""
         corot = self.corotational if corotational is None else corotational
         stored = dissipated = 0.0
-        threaded = self.threads > 1
-        if threaded and (self._buffer is None or self._buffer.shape[1:] != U.shape):
-            self._buffer = np.zeros((self.threads, *U.shape))
-        buf = self._buffer if threaded else F[None]
         for g in self.groups if groups is None else groups:
+            threaded = self.threads > 1 and g.n >= self.parallel_min_bonds
             kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot, threaded)
-            shared_list, shared = g.shared(len(U), self.threads)
-            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau, buf, shared_list, shared)
+            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
             stored += s
             dissipated += d
         return stored, dissipated
@@ -115,9 +114,8 @@ class Model:
 
     def elastic_copy_groups(self) -> list[BondGroup]:
         """The same bonds with elastic springs of the initial moduli (for the stable time step)."""
-        law = LAWS["elastic"]
-        return [BondGroup(law, g.index, g.arrays, np.ascontiguousarray(g.par[:, :2]), np.zeros((len(g.index), 0)),
-                          np.zeros(len(g.index)), np.zeros(len(g.index))) for g in self.groups]
+        return [replace(g, law=LAWS["elastic"], par=np.ascontiguousarray(g.par[:, :2]), st=np.zeros((g.n, 0)),
+                        sn=np.zeros(g.n), tau=np.zeros(g.n), cross=np.zeros_like(g.cross)) for g in self.groups]
 
 
 def build_model(scene: Scene) -> Model:
@@ -165,6 +163,8 @@ def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
     for name, items in laws.items():
         law = LAWS[name]
         idx = np.flatnonzero(np.isin(pair_code, [c for c, _ in items]))
+        perm, starts, mids, coff = kernels.chunk_layout(b.i[idx], b.j[idx], p.n)
+        idx = idx[perm]
         width = max(len(par) for _, par in items)
         table = np.zeros((len(mats) ** 2, width))
         for code, par in items:
@@ -175,7 +175,8 @@ def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
         if name in SOFTENING_COLUMN:
             _crack_band(scene, mats, mi[idx], mj[idx], b.r0[idx], par, SOFTENING_COLUMN[name])
         groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(par),
-                                np.zeros((len(idx), law.n_state)), np.zeros(len(idx)), np.zeros(len(idx))))
+                                np.zeros((len(idx), law.n_state)), np.zeros(len(idx)), np.zeros(len(idx)),
+                                (starts, mids, coff), np.zeros((int((starts[1:] - mids).sum()), 3))))
     return groups
 
 

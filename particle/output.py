@@ -38,9 +38,9 @@ def write_history(path: str | Path, t: np.ndarray, columns: Mapping[str, np.ndar
     unit_line = "# units: t=s" + "".join(f", {n}={units[n]}" for n in names)
     data = np.column_stack([np.asarray(t, float)] + [np.asarray(columns[n], float) for n in names]) \
         if len(t) else np.zeros((0, 1 + len(names)))
-    lines = [unit_line, ",".join(["t", *names])]
-    lines += [",".join(f"{v:.10g}" for v in row) for row in data]
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    row = ",".join(["%.10g"] * data.shape[1]) + "\n"
+    body = (row * len(data)) % tuple(data.ravel().tolist())      # one C-level format of every row
+    atomic_write_text(path, unit_line + "\n" + ",".join(["t", *names]) + "\n" + body)
 
 
 def read_history(path: str | Path):

@@ -4,12 +4,15 @@ Particle stress is the virial average  sigma_i = 1/(2 D^2 b) sum_b k_b (A sn e +
 over the bonds of i (k_b = ki or kj), which gives sigma = E eps for a uniform strain on the beta = 1
 lattice. A section force is the force that the part beyond a line exerts on the part before it,
 summed over the bonds that cross the line (x component = normal force for a line x = const).
+
+Every probe is linear in the state: in U, V, the bond stresses (sn, tau) of each bond group, or the
+energies. `ProbeSet` resolves all probes once into weighted index lists per source and evaluates
+them together with one `bincount` per source (no per-probe Python at run time).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
-
+import numba as nb
 import numpy as np
 
 from .model import Model
@@ -26,35 +29,6 @@ class State:
     strain: float
     dissipated: float
     external: float
-
-
-def _bond_locator(model: Model, ids: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
-    """For each group: (group number, local bond indices, position in `ids`); `ids` sorted ascending."""
-    out = []
-    for k, g in enumerate(model.groups):
-        hit = np.isin(g.index, ids)
-        if hit.any():
-            out.append((k, np.flatnonzero(hit), np.searchsorted(ids, g.index[hit])))
-    return out
-
-
-def bond_stress_of(model: Model, ids: np.ndarray, loc=None) -> tuple[np.ndarray, np.ndarray]:
-    """Normal and shear stress [Pa] of the bonds `ids` at the last force call (`loc` from _bond_locator)."""
-    sn, tau = np.zeros(len(ids)), np.zeros(len(ids))
-    for k, local, pos in _bond_locator(model, ids) if loc is None else loc:
-        sn[pos], tau[pos] = model.groups[k].sn[local], model.groups[k].tau[local]
-    return sn, tau
-
-
-def bond_strain(model: Model, U: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Normal and shear strain of the bonds `ids` (small-strain measures)."""
-    b = model.bonds
-    i, j = b.i[ids], b.j[ids]
-    dux = b.sx[ids] * U[j, 0] - U[i, 0]
-    duy = b.sy[ids] * U[j, 1] - U[i, 1]
-    eps = (dux * b.ex[ids] + duy * b.ey[ids]) / b.r0[ids]
-    gam = (duy * b.ex[ids] - dux * b.ey[ids]) / b.r0[ids] - 0.5 * (U[i, 2] + b.sr[ids] * U[j, 2])
-    return eps, gam
 
 
 def particle_stress(model: Model, sn: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -80,67 +54,103 @@ def _nearest_bond(model: Model, at, horizontal: bool) -> int:
     return int(cand[np.argmin(d)])
 
 
-def compile_probe(model: Model, pr: Probe) -> Callable[[State], float]:
-    """A function of the state that returns the probe's value (SI, see Probe.unit)."""
-    p = model.particles
+ENERGIES = ("kinetic", "strain", "dissipated", "external")
+Term = tuple[tuple, np.ndarray, np.ndarray]         # (source, indices into it, weights)
+
+
+class ProbeSet:
+    """All probes of a scene as one linear map: value[r] = sum_k w_k source_(s_k)[idx_k] over the terms
+    k of row r; the sources are U, V, the energies and the bond stresses of each group."""
+
+    def __init__(self, model: Model, probes: dict[str, Probe]):
+        self.model = model
+        self.names = list(probes)
+        self.sources: list[tuple] = []
+        parts = []
+        for r, pr in enumerate(probes.values()):
+            for src, idx, w in _terms(model, pr):
+                if src not in self.sources:
+                    self.sources.append(src)
+                code = self.sources.index(src)
+                parts.append((np.full(len(idx), code), np.asarray(idx, np.int64), np.full(len(idx), r),
+                              np.asarray(w, float)))
+        self.code, self.idx, self.row, self.w = (np.concatenate(c) if parts else np.zeros(0, int)
+                                                 for c in zip(*parts)) if parts else [np.zeros(0, np.int64)] * 4
+
+    def _source(self, src: tuple, s: State) -> np.ndarray:
+        if src[0] == "E":
+            return np.array([getattr(s, k) for k in ENERGIES])
+        if src[0] in ("U", "V"):
+            return np.ascontiguousarray(getattr(s, src[0])).reshape(-1)
+        return getattr(self.model.groups[src[1]], src[0])
+
+    def values(self, s: State) -> np.ndarray:
+        """Every probe's value at the state `s` (bond stresses from the last force call), in order."""
+        if not self.sources:
+            return np.zeros(len(self.names))
+        return _evaluate(tuple(self._source(src, s) for src in self.sources), self.code, self.idx, self.row,
+                         self.w.astype(float), len(self.names))
+
+
+@nb.njit(cache=True)
+def _evaluate(sources, code, idx, row, w, n):
+    out = np.zeros(n)
+    for k in range(code.shape[0]):
+        for c in range(len(sources)):           # literal tuple index needed: unrolled over the sources
+            if c == code[k]:
+                out[row[k]] += w[k] * sources[c][idx[k]]
+    return out
+
+
+def _bond_terms(model: Model, ids: np.ndarray, w_sn: np.ndarray, w_tau: np.ndarray) -> list[Term]:
+    """Terms of sum_b (w_sn[b] sn[ids[b]] + w_tau[b] tau[ids[b]]) over model-wide bond ids (ascending)."""
+    out = []
+    for k, g in enumerate(model.groups):
+        local = np.flatnonzero(np.isin(g.index, ids))
+        pos = np.searchsorted(ids, g.index[local])
+        out += [(("sn", k), local, w_sn[pos]), (("tau", k), local, w_tau[pos])]
+    return out
+
+
+def _terms(model: Model, pr: Probe) -> list[Term]:
+    """The probe as weighted sums over the state's sources (SI, see Probe.unit)."""
+    p, b = model.particles, model.bonds
     if pr.kind == "energy":
-        if pr.component == "error":
-            return lambda s: s.kinetic + s.strain + s.dissipated - s.external
-        return lambda s: getattr(s, pr.component)
+        w = [1.0, 1.0, 1.0, -1.0] if pr.component == "error" else [float(k == pr.component) for k in ENERGIES]
+        return [(("E",), np.arange(4), np.array(w))]
     if pr.kind in ("displacement", "velocity", "rotation"):
         k = int(np.argmin(np.hypot(p.x[:, 0] - pr.at[0], p.x[:, 1] - pr.at[1])))
         c = {"x": 0, "y": 1, "z": 2}[pr.component]
-        if pr.kind == "velocity":
-            return lambda s: float(s.V[k, c])
-        return lambda s: float(s.U[k, c])
+        return [(("V",) if pr.kind == "velocity" else ("U",), np.array([3 * k + c]), np.ones(1))]
+    A = model.area
     if pr.kind in ("bond_stress", "bond_strain"):
         quantity, axis = pr.component.split("_")
-        ids = np.array([_nearest_bond(model, pr.at, axis == "x")])
-        col = 0 if quantity == "normal" else 1
-        loc = _bond_locator(model, ids)
+        q = _nearest_bond(model, pr.at, axis == "x")
         if pr.kind == "bond_stress":
-            return lambda s: float(bond_stress_of(model, ids, loc)[col][0])
-        return lambda s: float(bond_strain(model, s.U, ids)[col][0])
+            one, zero = np.ones(1), np.zeros(1)
+            return _bond_terms(model, np.array([q]), *((one, zero) if quantity == "normal" else (zero, one)))
+        i, j, ex, ey, r0 = b.i[q], b.j[q], b.ex[q], b.ey[q], b.r0[q]
+        sx, sy, sr = b.sx[q], b.sy[q], b.sr[q]
+        idx = [3 * j, 3 * i, 3 * j + 1, 3 * i + 1]
+        if quantity == "normal":               # eps = (du . e) / r0
+            return [(("U",), np.array(idx), np.array([sx * ex, -ex, sy * ey, -ey]) / r0)]
+        return [(("U",), np.array(idx + [3 * i + 2, 3 * j + 2]),        # gam = (du . t) / r0 - mean rotation
+                 np.array([-sx * ey / r0, ey / r0, sy * ex / r0, -ex / r0, -0.5, -0.5 * sr]))]
     if pr.kind == "particle_stress":
         k = int(np.argmin(np.hypot(p.x[:, 0] - pr.at[0], p.x[:, 1] - pr.at[1])))
-        ids = np.flatnonzero((model.bonds.i == k) | ((model.bonds.j == k) & (model.bonds.kj > 0)))
-        col = {"xx": 0, "yy": 1, "xy": 2}[pr.component]
-        loc = _bond_locator(model, ids)
-        return lambda s: _one_particle_stress(model, k, ids, loc)[col]
-    return _section_probe(model, pr)
-
-
-def _one_particle_stress(model: Model, k: int, ids: np.ndarray, loc) -> np.ndarray:
-    b = model.bonds
-    sn, tau = bond_stress_of(model, ids, loc)
-    weight = np.where(b.i[ids] == k, b.ki[ids], b.kj[ids])
-    A = model.area
-    ex, ey, r0 = b.ex[ids], b.ey[ids], b.r0[ids]
-    fx, fy = A * (sn * ex - tau * ey), A * (sn * ey + tau * ex)
-    vol2 = 2.0 * model.particles.spacing ** 2 * model.particles.thickness
-    return np.array([np.sum(weight * fx * r0 * ex), np.sum(weight * fy * r0 * ey),
-                     np.sum(weight * 0.5 * (fx * r0 * ey + fy * r0 * ex))]) / vol2
-
-
-def _section_probe(model: Model, pr: Probe) -> Callable[[State], float]:
-    b, x = model.bonds, model.particles.x
-    axis, at = pr.line
+        ids = np.flatnonzero((b.i == k) | ((b.j == k) & (b.kj > 0)))
+        ex, ey = b.ex[ids], b.ey[ids]
+        c = np.where(b.i[ids] == k, b.ki[ids], b.kj[ids]) * A * b.r0[ids] / (2.0 * p.spacing ** 2 * p.thickness)
+        w = {"xx": (c * ex * ex, -c * ex * ey), "yy": (c * ey * ey, c * ex * ey),
+             "xy": (c * ex * ey, 0.5 * c * (ex * ex - ey * ey))}[pr.component]
+        return _bond_terms(model, ids, *w)
+    axis, at = pr.line                          # section force
     k = 0 if axis == "x" else 1
-    xi = x[b.i, k]
+    xi = p.x[b.i, k]
     xj = xi + b.r0 * (b.ex if k == 0 else b.ey)
-    i_before = (xi < at) & (xj > at)
-    j_before = (xj < at) & (xi > at)
+    i_before, j_before = (xi < at) & (xj > at), (xj < at) & (xi > at)
     ids = np.flatnonzero(i_before | j_before)
-    if len(ids) == 0:
-        return lambda s: 0.0
-    sign = np.where(i_before[ids], b.ki[ids], -b.kj[ids])
-    comp = k if pr.component == "normal" else 1 - k
-    A = model.area
+    sign = np.where(i_before[ids], b.ki[ids], -b.kj[ids]) * A
     ex, ey = b.ex[ids], b.ey[ids]
-    loc = _bond_locator(model, ids)
-
-    def value(s: State) -> float:
-        sn, tau = bond_stress_of(model, ids, loc)
-        f = A * (sn * ex - tau * ey) if comp == 0 else A * (sn * ey + tau * ex)
-        return float(np.sum(sign * f))
-    return value
+    normal = (k if pr.component == "normal" else 1 - k) == 0
+    return _bond_terms(model, ids, *((sign * ex, -sign * ey) if normal else (sign * ey, sign * ex)))

@@ -17,8 +17,8 @@ from .frames import frame_data
 from .integrate import Stepper, Unstable, run_steps
 from .model import Model, build_model
 from .output import FrameWriter, probe_peaks, write_history, write_summary
-from .probes import State, compile_probe
-from .scene import Scene, SceneError
+from .probes import ENERGIES, ProbeSet, State
+from .scene import Probe, Scene, SceneError
 from .timestep import stable_dt
 
 
@@ -72,7 +72,8 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
     dt, dt_crit = stable_dt(model)
     n_steps = max(1, math.ceil(scene.solver.t_end / dt - 1e-9))
     dt = scene.solver.t_end / n_steps
-    probes = {name: compile_probe(model, pr) for name, pr in scene.probes.items()}
+    bookkeeping = {f"energy:{k}": Probe(f"energy:{k}", "energy", None, k) for k in ENERGIES}
+    probes = ProbeSet(model, {**scene.probes, **bookkeeping})       # the energies recorded with the probes
     units = {name: pr.unit for name, pr in scene.probes.items()}
     setup_time = time.perf_counter() - t_setup
 
@@ -84,36 +85,38 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
     frames = FrameWriter(out) if frame_every else None
     every = math.gcd(hist_every, frame_every) if frame_every else hist_every
     t_rec: list[float] = []
-    rec: dict[str, list[float]] = {n: [] for n in probes}
-    energy = {"kinetic": [], "strain": [], "dissipated": [], "external": []}
+    rows: list[np.ndarray] = []              # per record: the probes, then the energies of ENERGIES
+    output_time = [0.0]
 
     def on_state(s: State) -> None:
+        t0 = time.perf_counter()
         last = s.t >= scene.solver.t_end * (1 - 1e-12)
         n = round(s.t / dt)
         if n % hist_every == 0 or last:
             t_rec.append(s.t)
-            for name, f in probes.items():
-                rec[name].append(f(s))
-            for k in energy:
-                energy[k].append(getattr(s, k))
+            rows.append(probes.values(s))
         if frames is not None and (n % frame_every == 0 or last):
             frames.write(s.t, *frame_data(model, s))
+        output_time[0] += time.perf_counter() - t0
+
+    def record() -> dict:
+        table = np.array(rows).reshape(len(rows), len(probes.names))
+        cols = dict(zip(probes.names, table.T))
+        return {"t": t_rec, "columns": {n: cols[n] for n in scene.probes},
+                "energy": {k: cols[f"energy:{k}"] for k in ENERGIES}, "frames": frames.entries if frames else []}
 
     stepper = Stepper(model, dt)
-    record = {"t": t_rec, "columns": rec, "energy": energy, "frames": frames.entries if frames else []}
     if resume:
         if out is None:
             raise SceneError("--resume", None, "needs an output folder holding a checkpoint")
         saved = checkpoint.load(out, stepper, scene.digest())
         t_rec[:] = saved["t"]
-        for k in rec:
-            rec[k][:] = saved["columns"][k]
-        for k in energy:
-            energy[k][:] = saved["energy"][k]
+        columns = [saved["columns"][n] for n in scene.probes] + [saved["energy"][k] for k in ENERGIES]
+        rows[:] = list(np.array(columns, float).reshape(len(columns), len(t_rec)).T)
         if frames is not None:
             frames.entries[:] = saved["frames"]
     ck_every = scene.output.checkpoint_every if out is not None else 0
-    save = (lambda st: checkpoint.save(out, st, scene.digest(), record)) if ck_every else None
+    save = (lambda st: checkpoint.save(out, st, scene.digest(), record())) if ck_every else None
     if out is not None:
         write_summary(out / "summary.json", {"status": "running", "reason": "the run has not finished",
                                              "scene": scene.title, "scene_digest": scene.digest()})
@@ -130,11 +133,16 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
             status, reason = "aborted", str(exc)
     wall = time.perf_counter() - t_run
     t = np.array(t_rec)
-    columns = {n: np.array(v) for n, v in rec.items()}
-    summary = _summary(scene, model, dt, dt_crit, n_steps, stepper.n, t, columns, units, energy,
-                       status, reason, setup_time, wall)
+    final = record()
+    columns = {n: np.asarray(v, float) for n, v in final["columns"].items()}
+    energy = {k: [float(x) for x in v] for k, v in final["energy"].items()}
+    t_write = time.perf_counter()
     if out is not None:
         write_history(out / "history.csv", t, columns, units)
+    output_time[0] += time.perf_counter() - t_write
+    summary = _summary(scene, model, dt, dt_crit, n_steps, stepper.n, t, columns, units, energy,
+                       status, reason, setup_time, wall, output_time[0])
+    if out is not None:
         write_summary(out / "summary.json", summary)
     return Result(t, columns, units, summary, model)
 
@@ -150,7 +158,7 @@ def energy_error(energy: dict[str, list[float]], threshold: float = 0.01) -> flo
 
 
 def _summary(scene, model, dt, dt_crit, n_steps, done, t, columns, units, energy, status, reason,
-             setup_time, wall) -> dict:
+             setup_time, wall, output_time) -> dict:
     b = model.bonds
     return {
         "status": status, "reason": reason, "solver": scene.solver.method, "scene": scene.title,
@@ -161,6 +169,7 @@ def _summary(scene, model, dt, dt_crit, n_steps, done, t, columns, units, energy
         "dt": dt, "dt_crit": dt_crit, "safety": dt / dt_crit, "steps": n_steps, "steps_done": done,
         "t_end": scene.solver.t_end, "setup_time_s": setup_time, "wall_time_s": wall,
         "us_per_step": 1e6 * wall / max(done, 1),
+        "output_time_s": output_time,
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "probes": probe_peaks(t, columns, units),
         "energy": {**{k: (v[-1] if v else None) for k, v in energy.items()},

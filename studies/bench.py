@@ -8,7 +8,9 @@ Writes table.csv, table.md, equal_accuracy.csv/.md, a throughput figure and READ
 from __future__ import annotations
 
 import argparse
+import json
 import resource
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -84,55 +86,129 @@ def kernel_rate(n_particles: int, material: str, steps: int, threads: int) -> di
         times.append(time.perf_counter() - t)
     per_step = float(np.median(times))
     bond_bytes = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes + g.st.nbytes + g.sn.nbytes
-                     + g.tau.nbytes for g in model.groups)
+                     + g.tau.nbytes + g.cross.nbytes for g in model.groups)
+    written = sum(g.st.nbytes + g.sn.nbytes + g.tau.nbytes for g in model.groups)
     particle_bytes = model.particles.x.nbytes + model.particles.inertia.nbytes + 5 * U.nbytes
     model.set_threads(1)
     return {"material": material, "threads": threads, "particles": n, "bonds": model.bonds.n, "setup_s": setup,
             "us_per_step": 1e6 * per_step, "bond_updates_per_s": model.bonds.n / per_step,
-            "bytes_per_bond": bond_bytes / model.bonds.n, "bytes_per_particle": particle_bytes / n,
+            "bytes_per_bond": bond_bytes / model.bonds.n, "written_bytes_per_bond": written / model.bonds.n,
+            "bytes_per_particle": particle_bytes / n,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
-def t1_equal_accuracy(quick: bool) -> pd.DataFrame:
-    """Peak error against the converged reference and wall time, PM and FEM, elastic and J2 T1."""
+def _t1_run(scene_file: str, method: str, spacing: float, element: str = "quad2") -> tuple[float, float, int]:
+    """(first peak of the load point [m], wall time [s] of the whole simulate call, steps) to 12 ms; the
+    median wall of three runs when a run is short."""
+    over = [f'solver.method="{method}"', f"bodies.beam.spacing={spacing}", "solver.t_end=0.012",
+            "output.history_every=5", f'solver.fem_element="{element}"']
+    simulate(load_scene(SCENES / scene_file, over[:1] + over[4:] + ["solver.t_end=1e-5"]), progress=False)   # warm-up
+    walls = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        res = simulate(load_scene(SCENES / scene_file, over), progress=False)
+        walls.append(time.perf_counter() - t0)
+        if walls[-1] > 2.0:
+            break
+    return first_peak(res.t, -res.columns["load_point_v"])[0], float(np.median(walls)), res.summary["steps"]
+
+
+def t1_equal_accuracy(quick: bool) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """T1 elastic and J2: peak error against the converged reference and wall time for PM and FEM runs,
+    and per tolerance the cheapest run of each within it (the equal-accuracy ratio)."""
     beam = Beam(L=3.2, h=0.2, b=0.1, E=2e11, nu=0.3, rho=7850.0)
     t = np.linspace(0, 0.04, 40001)
-    elastic_ref = first_peak(t, midspan_response(timoshenko_modes(beam), t, [0, 2.5e-3, 5e-3], [0, 1e6, 0]))[0]
+    ref = {"elastic": (first_peak(t, midspan_response(timoshenko_modes(beam), t, [0, 2.5e-3, 5e-3], [0, 1e6, 0]))[0],
+                       "Timoshenko series")}
+    j2_ref = ("fem", 0.04 if quick else 0.02, "quad2")
+    peak, _, _ = _t1_run("steel_beam_plastic.toml", *j2_ref)
+    ref["J2"] = (peak, f"FEM quad2 h = {1e3 * j2_ref[1]:.0f} mm, J2")
+    cases = [("pm", s, "-") for s in (0.04, 0.02) + (() if quick else (0.01,))]
+    cases += [("fem", 0.04, "quad1"), ("fem", 0.02, "quad1"), ("fem", 0.04, "quad2")]
     rows = []
-    cases = [("elastic", "steel_beam_elastic.toml", "pm", 0.04), ("elastic", "steel_beam_elastic.toml", "pm", 0.02),
-             ("elastic", "steel_beam_elastic.toml", "fem", 0.04),
-             ("J2", "steel_beam_plastic.toml", "pm", 0.02), ("J2", "steel_beam_plastic.toml", "pm", 0.01),
-             ("J2", "steel_beam_plastic.toml", "fem", 0.04)]
-    if quick:
-        cases = [c for c in cases if c[3] != 0.01]
-    j2_ref = None
-    for kind, scene_file, method, spacing in cases:
-        scene = load_scene(SCENES / scene_file, [f'solver.method="{method}"', f"bodies.beam.spacing={spacing}",
-                                                 "solver.t_end=0.012", "output.history_every=5"])
-        simulate(load_scene(SCENES / scene_file, [f'solver.method="{method}"', "solver.t_end=1e-5"]),
-                 progress=False)                   # warm-up: compiled code loaded before the timing
-        t0 = time.perf_counter()
-        res = simulate(scene, progress=False)
-        wall = time.perf_counter() - t0
-        peak = first_peak(res.t, -res.columns["load_point_v"])[0]
-        if kind == "J2" and method == "fem":
-            j2_ref = peak
-        rows.append({"case": kind, "method": method, "spacing_m": spacing, "peak_mm": 1e3 * peak,
-                     "wall_s": wall, "steps": res.summary["steps"]})
-        print(f"  T1 {kind} {method} D={spacing}: peak {1e3 * peak:.3f} mm, {wall:.2f} s", file=sys.stderr)
-    df = pd.DataFrame(rows)
-    ref = {"elastic": elastic_ref, "J2": j2_ref}
-    df["reference"] = ["Timoshenko series" if c == "elastic" else "FEM Q2 40x5 J2 (80x10 within 0.1 %)"
-                       for c in df["case"]]
-    df["error_pct"] = [100 * (p / (1e3 * ref[c]) - 1) for p, c in zip(df["peak_mm"], df["case"])]
-    return df
+    for kind, scene_file in (("elastic", "steel_beam_elastic.toml"), ("J2", "steel_beam_plastic.toml")):
+        for method, spacing, element in cases:
+            pk, wall, steps = _t1_run(scene_file, method, spacing, "quad2" if element == "-" else element)
+            rows.append({"case": kind, "method": method, "element": element, "spacing_m": spacing,
+                         "peak_mm": 1e3 * pk, "error_pct": 100 * (pk / ref[kind][0] - 1), "wall_s": wall,
+                         "steps": steps, "reference": ref[kind][1]})
+            print(f"  T1 {kind} {method} {element} D={spacing}: peak {1e3 * pk:.3f} mm "
+                  f"({rows[-1]['error_pct']:+.2f} %), {wall:.2f} s", file=sys.stderr)
+    runs = pd.DataFrame(rows)
+    ratios = []
+    for kind, g in runs.groupby("case", sort=False):
+        for tol in (3.0, 1.5, 1.0, 0.5):
+            ok = g[g["error_pct"].abs() <= tol]
+            pm, fem = ok[ok["method"] == "pm"], ok[ok["method"] == "fem"]
+            q2 = fem[fem["element"] == "quad2"]
+            best = lambda d: d.loc[d["wall_s"].idxmin()] if len(d) else None
+            p, f, f2 = best(pm), best(fem), best(q2)
+            label = lambda r: f"{r['method']} {r['element']} D={r['spacing_m']}" if r is not None else "none"
+            ratios.append({"case": kind, "tolerance_pct": tol, "cheapest_pm": label(p),
+                           "pm_s": p["wall_s"] if p is not None else np.nan, "cheapest_fem": label(f),
+                           "fem_s": f["wall_s"] if f is not None else np.nan,
+                           "fem_over_pm": f["wall_s"] / p["wall_s"] if p is not None and f is not None else np.nan,
+                           "fem_quad2_over_pm": (f2["wall_s"] / p["wall_s"] if p is not None and f2 is not None
+                                                 else np.nan)})
+    return runs, pd.DataFrame(ratios)
+
+
+def t1_timing(repeats: int = 7) -> dict:
+    """T1 elastic, 800 particles, 40 ms with every output file: median total wall time (set-up, time loop,
+    history, summary, frames) and output share in this process (compiled code warm), and one fresh
+    process with an empty compilation cache (the one-off compile) and one with the cache warm."""
+    import subprocess
+    import tempfile
+    scene = SCENES / "steel_beam_elastic.toml"
+    simulate(load_scene(scene, ["solver.t_end=1e-4"]), out_dir=tempfile.mkdtemp(), progress=False)
+    walls, shares = [], []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            res = simulate(load_scene(scene), out_dir=out, progress=False)
+            walls.append(time.perf_counter() - t0)
+            shares.append(res.summary["output_time_s"] / walls[-1])
+    code = (f"import time; t = time.perf_counter(); from particle.run import simulate; "
+            f"from particle.scene import load_scene; import tempfile; "
+            f"simulate(load_scene({str(scene)!r}), out_dir=tempfile.mkdtemp(), progress=False); "
+            f"print(time.perf_counter() - t)")
+    fresh = {}
+    for label, cache in (("cold", tempfile.mkdtemp()), ("warm", None)):
+        env = {**__import__("os").environ, **({"NUMBA_CACHE_DIR": cache} if cache else {})}
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
+        fresh[label] = float(r.stdout.split()[-1])
+    return {"total_s": float(np.median(walls)), "output_share": float(np.median(shares)),
+            "steps": res.summary["steps"], "loop_s": res.summary["wall_time_s"],
+            "process_cold_cache_s": fresh["cold"], "process_warm_cache_s": fresh["warm"]}
+
+
+def million_steps(n_particles: int = 1_000_000, steps: int = 100) -> dict:
+    """Set up a 1e6-particle elastic block and run `steps` full time steps in this (fresh) process."""
+    from particle.integrate import Stepper
+    t0 = time.perf_counter()
+    model = build_model(parse_scene(block(n_particles, "elastic")))
+    setup = time.perf_counter() - t0
+    dt, _ = stable_dt(model)
+    stepper = Stepper(model, dt)
+    y = model.particles.x[:, 1]
+    stepper.V[:, 1] = 1e-2 * (y - y.mean()) / np.ptp(y)        # a stretching block: every spring works
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        stepper.step(False)
+    run = time.perf_counter() - t0
+    return {"particles": model.particles.n, "bonds": model.bonds.n, "setup_s": setup, "steps": steps,
+            "run_s": run, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="sizes up to 1e5 particles, fewer steps")
     ap.add_argument("--out", default=str(ROOT / "reports" / "performance"))
+    ap.add_argument("--million", action="store_true", help=argparse.SUPPRESS)   # the fresh-process 1e6 run
     args = ap.parse_args(argv)
+    if args.million:
+        print(json.dumps(million_steps()))
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bw, bw2 = stream_triad(1), stream_triad(2)
@@ -144,22 +220,38 @@ def main(argv: list[str] | None = None) -> int:
             if material != "elastic" and n > 100_000:
                 continue
             for threads in (1, 2):
-                r = kernel_rate(n, material, 5 if n >= 1_000_000 else 20, threads)
+                r = kernel_rate(n, material, 11 if n >= 1_000_000 else 31, threads)
                 rows.append(r)
                 print(f"  {material:14s} {r['particles']:>8d} particles, {threads} thread(s): "
                       f"{r['bond_updates_per_s']:.3g} bond updates/s, setup {r['setup_s']:.2f} s", file=sys.stderr)
     df = pd.DataFrame(rows)
-    # bytes moved per bond update: its own arrays once, two particles' (u, v, theta) read, two scattered
-    # force triples read and written
-    df["bytes_moved_per_bond"] = df["bytes_per_bond"] + 2 * 24 + 2 * 48
-    df["bandwidth_fraction"] = df["bond_updates_per_s"] * df["bytes_moved_per_bond"] / (bw * 1e9)
+    # DRAM traffic of one bond update, each array touched once per call: the bond's own arrays read, the
+    # written ones (stresses, state) read and written back, and the particles' U read and F read and
+    # written (72 B a particle) shared among its bonds
+    df["bytes_moved_per_bond"] = (df["bytes_per_bond"] + df["written_bytes_per_bond"]
+                                  + 72.0 * df["particles"] / df["bonds"])
+    df["bandwidth_fraction"] = (df["bond_updates_per_s"] * df["bytes_moved_per_bond"]
+                                / (np.where(df["threads"] > 1, bw2, bw) * 1e9))
     df.to_csv(out / "table.csv", index=False)
-    eq = t1_equal_accuracy(args.quick)
-    eq.to_csv(out / "equal_accuracy.csv", index=False)
     _markdown(df, out / "table.md")
-    _markdown(eq, out / "equal_accuracy.md")
     _figure(df, out / "throughput.png")
-    _readme(df, eq, bw, bw2, out / "README.md")
+    t1 = t1_timing()
+    print(f"  T1 800 particles with outputs: {t1['total_s']:.2f} s, output share {100 * t1['output_share']:.1f} %",
+          file=sys.stderr)
+    million = None
+    if not args.quick:
+        r = subprocess.run([sys.executable, "-m", "studies.bench", "--million"], capture_output=True, text=True,
+                           cwd=ROOT, check=True)
+        million = json.loads(r.stdout.strip().splitlines()[-1])
+        print(f"  1e6 particles, 100 steps: set-up {million['setup_s']:.1f} s, run {million['run_s']:.1f} s, "
+              f"peak {million['peak_rss_mb']:.0f} MB", file=sys.stderr)
+    eq, ratio = t1_equal_accuracy(args.quick)
+    for name, frame in (("equal_accuracy", eq), ("equal_accuracy_ratio", ratio)):
+        frame.to_csv(out / f"{name}.csv", index=False)
+        _markdown(frame, out / f"{name}.md")
+    (out / "runs.json").write_text(json.dumps({"triad_GBps": [bw, bw2], "t1_800": t1, "million": million},
+                                              indent=2) + "\n")
+    _readme(df, eq, ratio, bw, bw2, t1, million, out / "README.md")
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -190,35 +282,61 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def _readme(df: pd.DataFrame, eq: pd.DataFrame, bw: float, bw2: float, path: Path) -> None:
+def _readme(df: pd.DataFrame, eq: pd.DataFrame, ratio: pd.DataFrame, bw: float, bw2: float, t1: dict,
+            million: dict | None, path: Path) -> None:
     one = df[df["threads"] == 1]
     big = one[one["particles"] == one["particles"].max()].iloc[0]
     el = one[(one["material"] == "elastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
     pl = one[(one["material"] == "elastoplastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
-    rate = df[df["particles"] >= LARGE].pivot_table(index="material", columns="threads", values="bond_updates_per_s",
-                                                       aggfunc="min")
+    large = df[df["particles"] >= LARGE]
+    rate = large.pivot_table(index="material", columns="threads", values="bond_updates_per_s", aggfunc="min")
+    frac = large.pivot_table(index="material", columns="threads", values="bandwidth_fraction", aggfunc="max")
     speedup = ", ".join(f"{m} {rate.loc[m, 2] / rate.loc[m, 1]:.2f}x" for m in rate.index)
-    el2 = rate.loc["elastic", 2]
+    fr = lambda t: ", ".join(f"{m} {100 * frac.loc[m, t]:.0f} %" for m in frac.index)
     text = [
         "# Performance", "",
         f"STREAM triad on this machine: {bw:.2f} GB/s on one thread, {bw2:.2f} GB/s on two "
-        f"({bw2 / bw:.2f}x; measured in the same run).",
-        f"Elastic kernel at ~1e5 particles and more: {el:.3g} bond updates/s; elasto-plastic: {pl:.3g}/s "
-        f"(targets 3e7 and 1.5e7). Largest scene: {int(big['particles'])} particles set up in "
-        f"{big['setup_s']:.1f} s, {big['bytes_per_bond']:.0f} B per bond and {big['bytes_per_particle']:.0f} B "
-        f"per particle of model arrays, achieved {100 * big['bandwidth_fraction']:.0f} % of the triad bandwidth.",
-        "", f"Two threads against one (~1e5 particles and more, same run): {speedup} (target 1.6x); elastic on "
-        f"two threads {el2:.3g} bond updates/s. A thread adds "
-        "straight into the forces of the particles only its chunk of bonds touches and into a private slice for "
-        "the few shared ones, summed afterwards; the memory-bound elastic kernel is capped by the two-thread "
-        "bandwidth gain above.", "",
-        "T1 at equal accuracy (peak against the converged reference, to 12 ms):", "",
+        f"({bw2 / bw:.2f}x; measured in the same run).", "",
+        "## Bond kernel", "",
+        f"- Elastic at ~1e5 particles and more, one thread: {el:.3g} bond updates/s; elasto-plastic {pl:.3g}/s "
+        "(targets 3e7 and 1.5e7).",
+        f"- Two threads against one (~1e5 particles and more, medians of the same run): {speedup} "
+        "(target 1.6x). The bonds of a group are laid out in 8 chunks of particles (`kernels.chunk_layout`); "
+        "a thread writes the forces on its own particles straight into F and keeps the j-forces of the "
+        "few bonds that leave its chunk for a serial scatter afterwards. Groups under "
+        "`PARALLEL_MIN_BONDS` stay serial, which is why the 1e3-particle rows gain nothing.",
+        f"- Memory: {big['bytes_per_bond']:.0f} B per bond and {big['bytes_per_particle']:.0f} B per particle of "
+        f"model arrays ({int(big['particles'])} particles, set up in {big['setup_s']:.1f} s).",
+        f"- Fraction of the triad bandwidth used (DRAM traffic model in table.csv, `bytes_moved_per_bond`): "
+        f"one thread {fr(1)}; two threads {fr(2)}. One thread is bound by the per-bond instruction chain "
+        "(two divisions by r0, the law, the energy, six read-modify-write updates of F), not by memory; two "
+        "threads bring the elastic kernel close to the two-thread bandwidth.", "",
     ]
+    if million is not None:
+        text += [f"A {million['particles']}-particle scene ({million['bonds']} bonds): set-up "
+                 f"{million['setup_s']:.1f} s, {million['steps']} full time steps in {million['run_s']:.1f} s, peak "
+                 f"resident memory {million['peak_rss_mb']:.0f} MB of a fresh process (targets 20 s and 2 GB).", ""]
+    text += [
+        "## T1, 800 particles, 40 ms, every output file", "",
+        f"- Median total wall time in a warm process: {t1['total_s']:.2f} s ({t1['steps']} steps; time loop "
+        f"{t1['loop_s']:.2f} s); output share {100 * t1['output_share']:.1f} % (probes, frames, history; target "
+        "10 %).",
+        f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with the compilation cache "
+        f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one (the one-off compilation).", "",
+        "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
+        "Cheapest run within each tolerance of the reference, and the wall-time ratio (equal_accuracy_ratio.csv):",
+        "",
+    ]
+    for _, r in ratio.iterrows():
+        text.append(f"- {r['case']} within {r['tolerance_pct']:g} %: PM {r['cheapest_pm']} "
+                    f"({r['pm_s']:.2f} s), FEM {r['cheapest_fem']} ({r['fem_s']:.2f} s): FEM/PM = "
+                    f"{r['fem_over_pm']:.2f} (FEM quad2 / PM = {r['fem_quad2_over_pm']:.2f})")
+    text += ["", "All runs (equal_accuracy.csv):", ""]
     for _, r in eq.iterrows():
-        text.append(f"- {r['case']} {r['method']} D = {r['spacing_m']} m: peak {r['peak_mm']:.2f} mm "
-                    f"({r['error_pct']:+.2f} %), {r['wall_s']:.2f} s")
-    text += ["", "Tables: table.csv / table.md (kernel), equal_accuracy.csv / .md; figure: throughput.png.",
-             "Regenerate: `python -m studies.bench` (`--quick` skips 1e6 particles)."]
+        text.append(f"- {r['case']} {r['method']} {r['element']} D = {r['spacing_m']} m: peak {r['peak_mm']:.2f} mm "
+                    f"({r['error_pct']:+.2f} % against {r['reference']}), {r['wall_s']:.2f} s")
+    text += ["", "Tables: table.csv / .md (kernel), equal_accuracy*.csv / .md, runs.json; figure: throughput.png.",
+             "Regenerate: `python -m studies.bench` (`--quick` skips 1e6 particles and the finest runs)."]
     path.write_text("\n".join(text) + "\n")
 
 

@@ -130,17 +130,37 @@ def test_compiled_kernel_equals_plain_numpy_reference(beta):
 
 @pytest.mark.parametrize("solver", [{"beta": 4.0}, {"kinematics": "corotational"}])
 def test_two_threads_equal_the_serial_kernel_to_round_off(solver):
-    # per-thread force slices summed afterwards: only the summation order differs from serial
+    # chunks in parallel, cross-chunk j-forces scattered afterwards: only the summation order differs
     scene = block_scene(nx=40, ny=30, solver=solver, symmetry={"s": {"axis": "x", "at": 0.4}})
     m = build_model(parse_scene(scene))
     U = np.random.default_rng(3).standard_normal((m.particles.n, 3)) * 1e-5
     serial = forces(m, U)
+    m.parallel_min_bonds = 0                     # thread even this small scene
     m.set_threads(2)
     try:
         threaded = forces(m, U)
     finally:
         m.set_threads(1)
     assert np.max(np.abs(threaded - serial)) <= 1e-12 * np.max(np.abs(serial))
+
+
+def test_chunk_layout_gives_each_chunk_its_own_particles():
+    # race freedom of the threaded kernel: chunk t writes F[i] only for particles it owns, and F[j]
+    # directly only for its "own" bonds; every bond sits in exactly one chunk
+    m = build_model(parse_scene(block_scene(nx=40, ny=30, solver={"beta": 4.0},
+                                            symmetry={"s": {"axis": "x", "at": 0.4}})))
+    g = m.groups[0]
+    starts, mids, _ = g.chunks
+    i, j = g.arrays["i"], g.arrays["j"]
+    assert starts[0] == 0 and starts[-1] == g.n and np.all(np.diff(starts) > 0)
+    assert np.array_equal(np.sort(g.index), np.arange(m.bonds.n))
+    owner = np.full(m.particles.n, -1)
+    for t in range(len(mids)):
+        mine = np.unique(i[starts[t]:starts[t + 1]])
+        assert np.all(owner[mine] == -1)
+        owner[mine] = t
+    for t in range(len(mids)):
+        assert np.all(owner[j[starts[t]:mids[t]]] == t) and np.all(owner[j[mids[t]:starts[t + 1]]] != t)
 
 
 def test_central_difference_update_order_on_an_oscillator():
