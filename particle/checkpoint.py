@@ -17,15 +17,11 @@ NAME = "checkpoint.npz"
 
 
 def save(out: Path, stepper: Stepper, digest: str, record: dict) -> None:
-    """record: t (list), columns (dict of lists), energy (dict of lists), frames (list of (t, file))."""
+    """record: t (list), samples (records x probe samples, see ProbeSet), frames (list of (t, file))."""
     arrays = {"U": stepper.U, "V": stepper.V, "f_prev": stepper.f_prev, "u_prev": stepper.u_prev,
-              "t": np.asarray(record["t"], float)}
+              "t": np.asarray(record["t"], float), "samples": np.asarray(record["samples"], float)}
     for k, g in enumerate(stepper.model.groups):
         arrays[f"st{k}"], arrays[f"sn{k}"], arrays[f"tau{k}"] = g.st, g.sn, g.tau
-    for name, v in record["columns"].items():
-        arrays[f"col:{name}"] = np.asarray(v, float)
-    for name, v in record["energy"].items():
-        arrays[f"energy:{name}"] = np.asarray(v, float)
     meta = {"n": stepper.n, "external": stepper.external, "scale": stepper.scale, "dt": stepper.dt,
             "digest": digest, "frames": record["frames"]}
     buf = io.BytesIO()
@@ -47,9 +43,7 @@ def load(out: Path, stepper: Stepper, digest: str) -> dict:
         stepper.f_prev, stepper.u_prev = z["f_prev"].copy(), z["u_prev"].copy()
         for k, g in enumerate(stepper.model.groups):
             g.st[...], g.sn[...], g.tau[...] = z[f"st{k}"], z[f"sn{k}"], z[f"tau{k}"]
-        record = {"t": list(z["t"]),
-                  "columns": {k[4:]: list(z[k]) for k in z.files if k.startswith("col:")},
-                  "energy": {k[7:]: list(z[k]) for k in z.files if k.startswith("energy:")},
+        record = {"t": list(z["t"]), "samples": z["samples"].copy(),
                   "frames": [tuple(f) for f in meta["frames"]]}
     stepper.n, stepper.external, stepper.scale, stepper.dt = meta["n"], meta["external"], meta["scale"], meta["dt"]
     return record

@@ -41,25 +41,26 @@ def chunk_layout(i: np.ndarray, j: np.ndarray, n_particles: int, chunks: int = C
     perm = np.lexsort((cross, oi))                      # stable: keeps the (i, j) order inside each part
     counts = np.bincount(oi, minlength=chunks)
     n_cross = np.bincount(oi[cross], minlength=chunks)
-    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    coff = np.concatenate([[0], np.cumsum(n_cross)[:-1]]).astype(np.int64)
-    return perm, starts, (starts[1:] - n_cross).astype(np.int64), coff
+    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.uint64)
+    coff = np.concatenate([[0], np.cumsum(n_cross)[:-1]]).astype(np.uint64)
+    return perm, starts, (starts[1:] - n_cross).astype(np.uint64), coff
 
 
 @functools.lru_cache(maxsize=None)
-def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False):
+def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False, store: bool = True):
     """The compiled force kernel of one spring law:
     kernel(U, F, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau) adds the bond forces into F
     and returns (stored, dissipated) energy [J]. Law, kinematics and threading are bound at compile time
     (no per-call dispatch; unused branches are removed). Serial: one pass over the bonds in order.
     Threaded: the chunks of `chunk_layout` in parallel; a thread writes the forces on the particles its
     chunk owns straight into F and the j-forces of its cross bonds into C, scattered into F afterwards
-    (no races, no per-bond test)."""
+    (no races, no per-bond test). `store` = False leaves sn and tau alone (steps without records)."""
     corot = bool(corotational)
     threaded = bool(parallel)
+    keep = bool(store)
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
-    def kernel(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
+    def kernel(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
         nc = starts.shape[0] - 1 if threaded else 1
         es = np.zeros(nc)
         ed = np.zeros(nc)
@@ -67,10 +68,9 @@ def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False)
             stored = 0.0
             dissipated = 0.0
             for part in range(2 if threaded else 1):
-                lo = (starts[t] if part == 0 else mids[t]) if threaded else 0
-                hi = (mids[t] if part == 0 else starts[t + 1]) if threaded else bi.shape[0]
-                base = coff[t] - mids[t] if threaded else 0
-                for b in range(lo, hi):
+                lo = (starts[t] if part == 0 else mids[t]) if threaded else np.uint64(0)
+                hi = (mids[t] if part == 0 else starts[t + 1]) if threaded else np.uint64(bi.shape[0])
+                for b in range(lo, hi):             # unsigned: no negative-index wrap-around per access
                     i, j = bi[b], bj[b]
                     exb, eyb, r = ex[b], ey[b], r0[b]
                     dux = sx[b] * U[j, 0] - U[i, 0]
@@ -83,13 +83,16 @@ def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False)
                         gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
                         nx, ny, arm = dx / l, dy / l, r / l
                     else:
-                        eps = (dux * exb + duy * eyb) / r
-                        gam = (duy * exb - dux * eyb) / r - rot
+                        inv = 1.0 / r
+                        eps = (dux * exb + duy * eyb) * inv
+                        gam = (duy * exb - dux * eyb) * inv - rot
                         nx, ny, arm = exb, eyb, 1.0
-                    s_n, s_t = law(b, eps, gam, par, st)
-                    sn[b] = s_n
-                    tau[b] = s_t
-                    e_s, e_d = energy(b, s_n, s_t, par, st)
+                    p = pid[b]
+                    s_n, s_t = law(b, p, eps, gam, par, st)
+                    if keep:
+                        sn[b] = s_n
+                        tau[b] = s_t
+                    e_s, e_d = energy(b, p, eps, gam, s_n, s_t, par, st)
                     vol = 0.5 * A * r * (ki[b] + kj[b])
                     stored += e_s * vol
                     dissipated += e_d * vol
@@ -104,7 +107,7 @@ def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False)
                         F[j, 1] -= d * sy[b] * fy
                         F[j, 2] += d * sr[b] * m
                     else:
-                        q = base + b
+                        q = coff[t] + (b - mids[t])
                         C[q, 0] = -d * sx[b] * fx
                         C[q, 1] = -d * sy[b] * fy
                         C[q, 2] = d * sr[b] * m
@@ -112,7 +115,7 @@ def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False)
             ed[t] = dissipated
         for t in range(nc if threaded else 0):
             for b in range(mids[t], starts[t + 1]):
-                q = coff[t] - mids[t] + b
+                q = coff[t] + (b - mids[t])
                 for k in range(3):
                     F[bj[b], k] += C[q, k]
         return es.sum(), ed.sum()
@@ -186,17 +189,17 @@ def block_driver(law, energy, corotational: bool = False, parallel: bool = False
     <bond_kernel arguments after (U, F)>) -> (steps done, external work, kinetic, strain, dissipated,
     scale, bad) with factors[s] the load factors of step n0 + s and bad = 0 (fine), 1 (non-finite energy)
     or 2 (energy growth, Integrate's check), on which it stops after that step."""
-    force = bond_kernel(law, energy, corotational, parallel)
+    force = bond_kernel(law, energy, corotational, parallel, store=False)
 
     @nb.njit(cache=True, nogil=True, error_model="numpy")
     def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
-            starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A, par, st, sn, tau):
+            starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
         kinetic = strain = dissipated = 0.0
         Ff, Uf = F.reshape(-1), U.reshape(-1)
         for s in range(n):
             F[:] = 0.0
-            strain, dissipated = force(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, A,
-                                       par, st, sn, tau)
+            strain, dissipated = force(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid,
+                                       A, par, st, sn, tau)
             external += external_forces(Ff, Uf, dofs, base, factors[s], moving_pos, f_prev, u_prev)
             kinetic = advance(U, V, F, inv, free, dt, n0 + s == 0)
             total = kinetic + strain + dissipated

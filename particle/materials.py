@@ -1,7 +1,9 @@
 """Spring laws (strain, state) -> (normal stress, shear stress), compiled, one per material model.
 
-Parameters live in a per-bond array `par`; columns 0 and 1 are always the initial moduli
-(E, G_eff) so that the stable time step and the stored energy are computed alike for every law.
+A law's stress function (b, p, eps, gam, par, st) -> (sn, tau) and energy function
+(b, p, eps, gam, sn, tau, par, st) -> (stored, dissipated) densities [J/m3] (called after it) take the
+bond b and its parameter row p. Parameters live in a table `par` of a group's distinct rows (a bond
+holds the index of its row); columns 0 and 1 are always the initial moduli (E, G_eff) so that the stable time step and the stored energy are computed alike for every law.
 State lives in a per-bond array `st` that only laws with state allocate ("simulate only the
 effects a scene calls for"); its last column is the dissipated energy density [J/m3].
 """
@@ -17,35 +19,35 @@ from .scene import Material
 
 
 @nb.njit(cache=True, error_model="numpy")
-def elastic_stress(b, eps, gam, par, st):
-    return par[b, 0] * eps, par[b, 1] * gam
+def elastic_stress(b, p, eps, gam, par, st):
+    return par[p, 0] * eps, par[p, 1] * gam
 
 
 @nb.njit(cache=True, error_model="numpy")
-def elastic_energy(b, sn, tau, par, st):
-    return 0.5 * (sn * sn / par[b, 0] + (tau * tau / par[b, 1] if par[b, 1] > 0 else 0.0)), 0.0
+def elastic_energy(b, p, eps, gam, sn, tau, par, st):
+    return 0.5 * (sn * eps + tau * gam), 0.0
 
 
 @nb.njit(cache=True, error_model="numpy")
-def plastic_stress(b, eps, gam, par, st):
+def plastic_stress(b, p, eps, gam, par, st):
     """Elastic-perfectly plastic normal (yield par[2] tension, par[3] compression) and shear (par[4]).
 
     Unloading with the initial stiffness; state = (eps_p, gam_p, dissipated density).
     """
-    E, G = par[b, 0], par[b, 1]
+    E, G = par[p, 0], par[p, 1]
     s = E * (eps - st[b, 0])
-    if s > par[b, 2]:
-        dp = (s - par[b, 2]) / E
+    if s > par[p, 2]:
+        dp = (s - par[p, 2]) / E
         st[b, 0] += dp
-        st[b, 2] += par[b, 2] * dp
-        s = par[b, 2]
-    elif s < -par[b, 3]:
-        dp = (s + par[b, 3]) / E
+        st[b, 2] += par[p, 2] * dp
+        s = par[p, 2]
+    elif s < -par[p, 3]:
+        dp = (s + par[p, 3]) / E
         st[b, 0] += dp
-        st[b, 2] -= par[b, 3] * dp
-        s = -par[b, 3]
+        st[b, 2] -= par[p, 3] * dp
+        s = -par[p, 3]
     t = G * (gam - st[b, 1])
-    ty = par[b, 4]
+    ty = par[p, 4]
     if t > ty:
         dp = (t - ty) / G
         st[b, 1] += dp
@@ -60,8 +62,9 @@ def plastic_stress(b, eps, gam, par, st):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def plastic_energy(b, sn, tau, par, st):
-    return 0.5 * (sn * sn / par[b, 0] + (tau * tau / par[b, 1] if par[b, 1] > 0 else 0.0)), st[b, 2]
+def plastic_energy(b, p, eps, gam, sn, tau, par, st):
+    """Stored 1/2 (sn (eps - eps_p) + tau (gam - gam_p)) with the state after the return map; dissipated st2."""
+    return 0.5 * (sn * (eps - st[b, 0]) + tau * (gam - st[b, 1])), st[b, 2]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -79,7 +82,7 @@ def _envelope(k, E, ft, Es):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def concrete_stress(b, eps, gam, par, st):
+def concrete_stress(b, p, eps, gam, par, st):
     """Concrete springs (paper Fig. 28). par = (E, G, ft, fc, Es, c, tan phi, c_residual).
 
     Normal: elastic-perfectly plastic in compression (fc, strain state st0); in tension linear to ft,
@@ -91,26 +94,26 @@ def concrete_stress(b, eps, gam, par, st):
     st5 = last shear stress. As the limit moves with sigma, the shear dissipation is booked as the work
     in minus the change of stored energy, (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit).
     """
-    E, G = par[b, 0], par[b, 1]
+    E, G = par[p, 0], par[p, 1]
     ee = eps - st[b, 0]
     if ee >= 0.0:
         if ee > st[b, 1]:
             st[b, 1] = ee
         k = st[b, 1]
-        env, _ = _envelope(k, E, par[b, 2], par[b, 4])
+        env, _ = _envelope(k, E, par[p, 2], par[p, 4])
         s = env / k * ee if k > 0.0 else 0.0
     else:
         s = E * ee
-        if s < -par[b, 3]:
-            dp = (s + par[b, 3]) / E
+        if s < -par[p, 3]:
+            dp = (s + par[p, 3]) / E
             st[b, 0] += dp
-            st[b, 4] -= par[b, 3] * dp
-            s = -par[b, 3]
-    c = par[b, 7] if st[b, 3] > 0.0 else par[b, 5]
+            st[b, 4] -= par[p, 3] * dp
+            s = -par[p, 3]
+    c = par[p, 7] if st[b, 3] > 0.0 else par[p, 5]
     k = st[b, 1]
-    if k > par[b, 2] / E:                       # cohesion fades with the tensile softening
-        c *= _envelope(k, E, par[b, 2], par[b, 4])[0] / par[b, 2]
-    lim = c - s * par[b, 6]
+    if k > par[p, 2] / E:                       # cohesion fades with the tensile softening
+        c *= _envelope(k, E, par[p, 2], par[p, 4])[0] / par[p, 2]
+    lim = c - s * par[p, 6]
     if lim < 0.0:
         lim = 0.0
     t = G * (gam - st[b, 2])
@@ -125,17 +128,17 @@ def concrete_stress(b, eps, gam, par, st):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def concrete_energy(b, sn, tau, par, st):
+def concrete_energy(b, p, eps, gam, sn, tau, par, st):
     """Stored: 1/2 sn^2 / E_secant (tension) or / E, plus 1/2 tau^2 / G. Dissipated: plastic work plus
     the tensile work released, W_envelope(k) - 1/2 sigma_env(k) k."""
-    E = par[b, 0]
-    env, work = _envelope(st[b, 1], E, par[b, 2], par[b, 4])
+    E = par[p, 0]
+    env, work = _envelope(st[b, 1], E, par[p, 2], par[p, 4])
     if sn > 0.0:
         stored = 0.5 * sn * sn * st[b, 1] / env if env > 0.0 else 0.0
     else:
         stored = 0.5 * sn * sn / E
-    if par[b, 1] > 0.0:
-        stored += 0.5 * tau * tau / par[b, 1]
+    if par[p, 1] > 0.0:
+        stored += 0.5 * tau * tau / par[p, 1]
     return stored, st[b, 4] + work - 0.5 * env * st[b, 1]
 
 

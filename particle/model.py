@@ -15,7 +15,9 @@ from .materials import LAWS, SOFTENING_COLUMN, STRENGTH_COLUMNS, Law, pair_param
 from .scene import History, Scene, SceneError
 from .selection import select
 
-BOND_FIELDS = ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "ki", "kj")
+BOND_FIELDS = ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "ki", "kj", "pid")
+KERNEL_DTYPES = {"i": np.uint32, "j": np.uint32, "sx": np.int8, "sy": np.int8, "sr": np.int8}   # unsigned
+# indices need no negative-index wrap-around; the image signs are exactly +-1
 PARALLEL_MIN_BONDS = 4_000      # below this a group's kernel runs serially (starting threads costs ~10 us a call)
 
 
@@ -25,10 +27,10 @@ class BondGroup:
     state, last stresses, and the chunk bounds of the threaded kernel."""
     law: Law
     index: np.ndarray                 # positions of these bonds in the model's Bonds table
-    arrays: dict[str, np.ndarray]
-    par: np.ndarray
+    arrays: dict[str, np.ndarray]     # per bond, BOND_FIELDS; "pid" = the bond's row of `par`
+    par: np.ndarray                   # (distinct parameter rows, law's columns)
     st: np.ndarray
-    sn: np.ndarray
+    sn: np.ndarray                    # stresses of the last force call that stored them (a recorded step)
     tau: np.ndarray
     chunks: tuple[np.ndarray, np.ndarray, np.ndarray]     # starts, mids, coff
     cross: np.ndarray                 # (cross bonds, 3) j-forces of the cross bonds (threaded kernel)
@@ -36,6 +38,10 @@ class BondGroup:
     @property
     def n(self) -> int:
         return len(self.index)
+
+    def bond_par(self) -> np.ndarray:
+        """The parameters of every bond (bonds, columns)."""
+        return self.par[self.arrays["pid"]]
 
     def args(self) -> tuple:
         """The kernel arguments after (U, F): chunk bounds, scatter buffer, bond arrays (built once)."""
@@ -84,14 +90,14 @@ class Model:
         return 3 * self.particles.n
 
     def internal_forces(self, U: np.ndarray, F: np.ndarray, groups: list[BondGroup] | None = None,
-                        corotational: bool | None = None) -> tuple[float, float]:
+                        corotational: bool | None = None, store: bool = True) -> tuple[float, float]:
         """Add the spring forces and moments at U (N, 3) into F (N, 3), update the spring state, and
-        return the stored (strain) and dissipated energy [J]."""
+        return the stored (strain) and dissipated energy [J]; `store` keeps the bond stresses."""
         corot = self.corotational if corotational is None else corotational
         stored = dissipated = 0.0
         for g in self.groups if groups is None else groups:
             threaded = self.threads > 1 and g.n >= self.parallel_min_bonds
-            kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot, threaded)
+            kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot, threaded, store)
             s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
             stored += s
             dissipated += d
@@ -169,12 +175,14 @@ def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
         table = np.zeros((len(mats) ** 2, width))
         for code, par in items:
             table[code, :len(par)] = par
-        arrays = {k: np.ascontiguousarray(v) for k, v in b.take(idx).items()}
+        arrays = {k: np.ascontiguousarray(v, KERNEL_DTYPES.get(k)) for k, v in b.take(idx).items()}
         par = table[pair_code[idx]]
         _weaken(scene, p, b, idx, par, STRENGTH_COLUMNS[name])
         if name in SOFTENING_COLUMN:
             _crack_band(scene, mats, mi[idx], mj[idx], b.r0[idx], par, SOFTENING_COLUMN[name])
-        groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(par),
+        rows, pid = np.unique(par, axis=0, return_inverse=True)       # a few distinct rows per scene
+        arrays["pid"] = pid.reshape(-1).astype(np.uint32)
+        groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(rows),
                                 np.zeros((len(idx), law.n_state)), np.zeros(len(idx)), np.zeros(len(idx)),
                                 (starts, mids, coff), np.zeros((int((starts[1:] - mids).sum()), 3))))
     return groups

@@ -6,13 +6,12 @@ lattice. A section force is the force that the part beyond a line exerts on the 
 summed over the bonds that cross the line (x component = normal force for a line x = const).
 
 Every probe is linear in the state: in U, V, the bond stresses (sn, tau) of each bond group, or the
-energies. `ProbeSet` resolves all probes once into weighted index lists per source and evaluates
-them together with one `bincount` per source (no per-probe Python at run time).
+energies. `ProbeSet` resolves all probes once into the entries they read and their weights; a record
+only copies those entries, and the values of all records come out in one product at the end.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-import numba as nb
 import numpy as np
 
 from .model import Model
@@ -59,47 +58,49 @@ Term = tuple[tuple, np.ndarray, np.ndarray]         # (source, indices into it, 
 
 
 class ProbeSet:
-    """All probes of a scene as one linear map: value[r] = sum_k w_k source_(s_k)[idx_k] over the terms
-    k of row r; the sources are U, V, the energies and the bond stresses of each group."""
+    """All probes of a scene as one linear map over a few sampled entries of the state: a record keeps
+    `sample(s)` (the entries of U, V, the energies and the group stresses that any probe reads), and
+    `values(samples)` applies the probes' weights to all records at once."""
 
     def __init__(self, model: Model, probes: dict[str, Probe]):
         self.model = model
         self.names = list(probes)
-        self.sources: list[tuple] = []
-        parts = []
+        by_source: dict[tuple, list] = {}
         for r, pr in enumerate(probes.values()):
             for src, idx, w in _terms(model, pr):
-                if src not in self.sources:
-                    self.sources.append(src)
-                code = self.sources.index(src)
-                parts.append((np.full(len(idx), code), np.asarray(idx, np.int64), np.full(len(idx), r),
-                              np.asarray(w, float)))
-        self.code, self.idx, self.row, self.w = (np.concatenate(c) if parts else np.zeros(0, int)
-                                                 for c in zip(*parts)) if parts else [np.zeros(0, np.int64)] * 4
+                by_source.setdefault(src, []).append((np.asarray(idx, np.int64), np.full(len(idx), r),
+                                                      np.asarray(w, float)))
+        self.sources = list(by_source)
+        self.picks, rows, weights = [], [], []
+        for src in self.sources:
+            idx, r, w = (np.concatenate(c) for c in zip(*by_source[src]))
+            self.picks.append(idx)
+            rows.append(r)
+            weights.append(w)
+        rows, weights = (np.concatenate(c) if c else np.zeros(0) for c in (rows, weights))
+        self.n_samples = len(rows)
+        self.columns = [(np.flatnonzero(rows == r), weights[rows == r]) for r in range(len(self.names))]
 
-    def _source(self, src: tuple, s: State) -> np.ndarray:
-        if src[0] == "E":
-            return np.array([getattr(s, k) for k in ENERGIES])
-        if src[0] in ("U", "V"):
-            return np.ascontiguousarray(getattr(s, src[0])).reshape(-1)
-        return getattr(self.model.groups[src[1]], src[0])
+    def sample(self, s: State) -> np.ndarray:
+        """The state entries the probes read, at `s` (bond stresses from the last force call)."""
+        m = self.model
+        parts = []
+        for src, idx in zip(self.sources, self.picks):
+            if src[0] == "E":
+                parts.append(np.array((s.kinetic, s.strain, s.dissipated, s.external))[idx])
+            elif src[0] in ("U", "V"):
+                parts.append((s.U if src[0] == "U" else s.V).reshape(-1)[idx])
+            else:
+                parts.append(getattr(m.groups[src[1]], src[0])[idx])
+        return np.concatenate(parts) if parts else np.zeros(0)
 
-    def values(self, s: State) -> np.ndarray:
-        """Every probe's value at the state `s` (bond stresses from the last force call), in order."""
-        if not self.sources:
-            return np.zeros(len(self.names))
-        return _evaluate(tuple(self._source(src, s) for src in self.sources), self.code, self.idx, self.row,
-                         self.w.astype(float), len(self.names))
-
-
-@nb.njit(cache=True)
-def _evaluate(sources, code, idx, row, w, n):
-    out = np.zeros(n)
-    for k in range(code.shape[0]):
-        for c in range(len(sources)):           # literal tuple index needed: unrolled over the sources
-            if c == code[k]:
-                out[row[k]] += w[k] * sources[c][idx[k]]
-    return out
+    def values(self, samples: np.ndarray) -> np.ndarray:
+        """(records, probes) from (records, samples), the rows that `sample` returned."""
+        samples = np.asarray(samples, float).reshape(-1, self.n_samples)
+        out = np.zeros((len(samples), len(self.names)))
+        for r, (cols, w) in enumerate(self.columns):
+            out[:, r] = samples[:, cols] @ w
+        return out
 
 
 def _bond_terms(model: Model, ids: np.ndarray, w_sn: np.ndarray, w_tau: np.ndarray) -> list[Term]:

@@ -85,8 +85,8 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
     frames = FrameWriter(out) if frame_every else None
     every = math.gcd(hist_every, frame_every) if frame_every else hist_every
     t_rec: list[float] = []
-    rows: list[np.ndarray] = []              # per record: the probes, then the energies of ENERGIES
-    output_time = [0.0]
+    rows: list[np.ndarray] = []              # per record: the state entries the probes read
+    output_time = {"sampling": 0.0, "writing": 0.0}         # probe records; frames and history files
 
     def on_state(s: State) -> None:
         t0 = time.perf_counter()
@@ -94,16 +94,16 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
         n = round(s.t / dt)
         if n % hist_every == 0 or last:
             t_rec.append(s.t)
-            rows.append(probes.values(s))
+            rows.append(probes.sample(s))
+        t1 = time.perf_counter()
         if frames is not None and (n % frame_every == 0 or last):
             frames.write(s.t, *frame_data(model, s))
-        output_time[0] += time.perf_counter() - t0
+        output_time["sampling"] += t1 - t0
+        output_time["writing"] += time.perf_counter() - t1
 
     def record() -> dict:
-        table = np.array(rows).reshape(len(rows), len(probes.names))
-        cols = dict(zip(probes.names, table.T))
-        return {"t": t_rec, "columns": {n: cols[n] for n in scene.probes},
-                "energy": {k: cols[f"energy:{k}"] for k in ENERGIES}, "frames": frames.entries if frames else []}
+        return {"t": t_rec, "samples": np.array(rows).reshape(len(rows), probes.n_samples),
+                "frames": frames.entries if frames else []}
 
     stepper = Stepper(model, dt)
     if resume:
@@ -111,8 +111,7 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
             raise SceneError("--resume", None, "needs an output folder holding a checkpoint")
         saved = checkpoint.load(out, stepper, scene.digest())
         t_rec[:] = saved["t"]
-        columns = [saved["columns"][n] for n in scene.probes] + [saved["energy"][k] for k in ENERGIES]
-        rows[:] = list(np.array(columns, float).reshape(len(columns), len(t_rec)).T)
+        rows[:] = list(saved["samples"])
         if frames is not None:
             frames.entries[:] = saved["frames"]
     ck_every = scene.output.checkpoint_every if out is not None else 0
@@ -133,15 +132,17 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
             status, reason = "aborted", str(exc)
     wall = time.perf_counter() - t_run
     t = np.array(t_rec)
-    final = record()
-    columns = {n: np.asarray(v, float) for n, v in final["columns"].items()}
-    energy = {k: [float(x) for x in v] for k, v in final["energy"].items()}
+    t_eval = time.perf_counter()
+    table = dict(zip(probes.names, probes.values(record()["samples"]).T))
+    columns = {n: table[n] for n in scene.probes}
+    energy = {k: table[f"energy:{k}"].tolist() for k in ENERGIES}
     t_write = time.perf_counter()
+    output_time["sampling"] += t_write - t_eval
     if out is not None:
         write_history(out / "history.csv", t, columns, units)
-    output_time[0] += time.perf_counter() - t_write
+    output_time["writing"] += time.perf_counter() - t_write
     summary = _summary(scene, model, dt, dt_crit, n_steps, stepper.n, t, columns, units, energy,
-                       status, reason, setup_time, wall, output_time[0])
+                       status, reason, setup_time, wall, output_time)
     if out is not None:
         write_summary(out / "summary.json", summary)
     return Result(t, columns, units, summary, model)
@@ -169,7 +170,7 @@ def _summary(scene, model, dt, dt_crit, n_steps, done, t, columns, units, energy
         "dt": dt, "dt_crit": dt_crit, "safety": dt / dt_crit, "steps": n_steps, "steps_done": done,
         "t_end": scene.solver.t_end, "setup_time_s": setup_time, "wall_time_s": wall,
         "us_per_step": 1e6 * wall / max(done, 1),
-        "output_time_s": output_time,
+        "output_time_s": {**output_time, "total": sum(output_time.values())},
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "probes": probe_peaks(t, columns, units),
         "energy": {**{k: (v[-1] if v else None) for k, v in energy.items()},

@@ -65,11 +65,13 @@ def block(n_particles: int, material: str) -> dict:
             "solver": {"t_end": 1.0}}
 
 
-def kernel_rate(n_particles: int, material: str, steps: int, threads: int) -> dict:
+def kernel_rate(n_particles: int, material: str, repeats: int) -> list[dict]:
+    """Bond-kernel time of one force call on a stretched block, on 1 and 2 threads alternately (so that
+    drift of the machine hits both alike): medians over `repeats`, for the steps without records
+    (stresses not stored) and for recorded steps; the speed-up is the median of the paired ratios."""
     t0 = time.perf_counter()
     model = build_model(parse_scene(block(n_particles, material)))
     setup = time.perf_counter() - t0
-    model.set_threads(threads)
     n = model.particles.n
     x = model.particles.x
     U = np.zeros((n, 3))
@@ -77,24 +79,39 @@ def kernel_rate(n_particles: int, material: str, steps: int, threads: int) -> di
     U[:, 1] = strain * (x[:, 1] - x[:, 1].min())           # uniaxial stretch: plastic / softening springs work
     U[:, 0] = 1e-5 * np.sin(x[:, 0] * 300.0)
     F = np.zeros_like(U)
-    model.internal_forces(U, F)
-    times = []
-    for _ in range(steps):
+
+    def timed(store: bool) -> float:
         F.fill(0.0)
         t = time.perf_counter()
-        model.internal_forces(U, F)
-        times.append(time.perf_counter() - t)
-    per_step = float(np.median(times))
+        model.internal_forces(U, F, store=store)
+        return time.perf_counter() - t
+    times = {(th, st): [] for th in (1, 2) for st in (False, True)}
+    for threads in (1, 2):                                  # compile and warm both paths
+        model.set_threads(threads)
+        timed(False), timed(True)
+    for _ in range(repeats):
+        for threads in (1, 2):
+            model.set_threads(threads)
+            for store in (False, True):
+                times[threads, store].append(timed(store))
+    model.set_threads(1)
+    ratio = float(np.median(np.array(times[1, False]) / np.array(times[2, False])))
     bond_bytes = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes + g.st.nbytes + g.sn.nbytes
                      + g.tau.nbytes + g.cross.nbytes for g in model.groups)
-    written = sum(g.st.nbytes + g.sn.nbytes + g.tau.nbytes for g in model.groups)
+    written = sum(g.st.nbytes for g in model.groups)
     particle_bytes = model.particles.x.nbytes + model.particles.inertia.nbytes + 5 * U.nbytes
-    model.set_threads(1)
-    return {"material": material, "threads": threads, "particles": n, "bonds": model.bonds.n, "setup_s": setup,
-            "us_per_step": 1e6 * per_step, "bond_updates_per_s": model.bonds.n / per_step,
-            "bytes_per_bond": bond_bytes / model.bonds.n, "written_bytes_per_bond": written / model.bonds.n,
-            "bytes_per_particle": particle_bytes / n,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+    rows = []
+    for threads in (1, 2):
+        per_step = float(np.median(times[threads, False]))
+        rows.append({"material": material, "threads": threads, "particles": n, "bonds": model.bonds.n,
+                     "setup_s": setup, "us_per_step": 1e6 * per_step,
+                     "us_per_recorded_step": 1e6 * float(np.median(times[threads, True])),
+                     "bond_updates_per_s": model.bonds.n / per_step,
+                     "speedup_2_threads": ratio if threads == 2 else 1.0,
+                     "bytes_per_bond": bond_bytes / model.bonds.n, "written_bytes_per_bond": written / model.bonds.n,
+                     "bytes_per_particle": particle_bytes / n,
+                     "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0})
+    return rows
 
 
 def _t1_run(scene_file: str, method: str, spacing: float, element: str = "quad2") -> tuple[float, float, int]:
@@ -161,13 +178,14 @@ def t1_timing(repeats: int = 7) -> dict:
     import tempfile
     scene = SCENES / "steel_beam_elastic.toml"
     simulate(load_scene(scene, ["solver.t_end=1e-4"]), out_dir=tempfile.mkdtemp(), progress=False)
-    walls, shares = [], []
+    walls, shares, writing = [], [], []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
             res = simulate(load_scene(scene), out_dir=out, progress=False)
             walls.append(time.perf_counter() - t0)
-            shares.append(res.summary["output_time_s"] / walls[-1])
+            shares.append(res.summary["output_time_s"]["total"] / walls[-1])
+            writing.append(res.summary["output_time_s"]["writing"] / walls[-1])
     code = (f"import time; t = time.perf_counter(); from particle.run import simulate; "
             f"from particle.scene import load_scene; import tempfile; "
             f"simulate(load_scene({str(scene)!r}), out_dir=tempfile.mkdtemp(), progress=False); "
@@ -178,6 +196,7 @@ def t1_timing(repeats: int = 7) -> dict:
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
         fresh[label] = float(r.stdout.split()[-1])
     return {"total_s": float(np.median(walls)), "output_share": float(np.median(shares)),
+            "writing_share": float(np.median(writing)),
             "steps": res.summary["steps"], "loop_s": res.summary["wall_time_s"],
             "process_cold_cache_s": fresh["cold"], "process_warm_cache_s": fresh["warm"]}
 
@@ -219,11 +238,11 @@ def main(argv: list[str] | None = None) -> int:
         for n in sizes:
             if material != "elastic" and n > 100_000:
                 continue
-            for threads in (1, 2):
-                r = kernel_rate(n, material, 11 if n >= 1_000_000 else 31, threads)
-                rows.append(r)
-                print(f"  {material:14s} {r['particles']:>8d} particles, {threads} thread(s): "
-                      f"{r['bond_updates_per_s']:.3g} bond updates/s, setup {r['setup_s']:.2f} s", file=sys.stderr)
+            one, two = kernel_rate(n, material, 11 if n >= 1_000_000 else 41)
+            rows += [one, two]
+            print(f"  {material:14s} {one['particles']:>8d} particles: {one['bond_updates_per_s']:.3g} bond "
+                  f"updates/s on 1 thread, {two['bond_updates_per_s']:.3g} on 2 ({two['speedup_2_threads']:.2f}x), "
+                  f"setup {one['setup_s']:.2f} s", file=sys.stderr)
     df = pd.DataFrame(rows)
     # DRAM traffic of one bond update, each array touched once per call: the bond's own arrays read, the
     # written ones (stresses, state) read and written back, and the particles' U read and F read and
@@ -236,8 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     _markdown(df, out / "table.md")
     _figure(df, out / "throughput.png")
     t1 = t1_timing()
-    print(f"  T1 800 particles with outputs: {t1['total_s']:.2f} s, output share {100 * t1['output_share']:.1f} %",
-          file=sys.stderr)
+    print(f"  T1 800 particles with outputs: {t1['total_s']:.2f} s, writing {100 * t1['writing_share']:.1f} %, "
+          f"with probe records {100 * t1['output_share']:.1f} %", file=sys.stderr)
     million = None
     if not args.quick:
         r = subprocess.run([sys.executable, "-m", "studies.bench", "--million"], capture_output=True, text=True,
@@ -289,9 +308,9 @@ def _readme(df: pd.DataFrame, eq: pd.DataFrame, ratio: pd.DataFrame, bw: float, 
     el = one[(one["material"] == "elastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
     pl = one[(one["material"] == "elastoplastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
     large = df[df["particles"] >= LARGE]
-    rate = large.pivot_table(index="material", columns="threads", values="bond_updates_per_s", aggfunc="min")
     frac = large.pivot_table(index="material", columns="threads", values="bandwidth_fraction", aggfunc="max")
-    speedup = ", ".join(f"{m} {rate.loc[m, 2] / rate.loc[m, 1]:.2f}x" for m in rate.index)
+    gain = large[large["threads"] == 2].groupby("material")["speedup_2_threads"].min()
+    speedup = ", ".join(f"{m} {v:.2f}x" for m, v in gain.items())
     fr = lambda t: ", ".join(f"{m} {100 * frac.loc[m, t]:.0f} %" for m in frac.index)
     text = [
         "# Performance", "",
@@ -300,7 +319,7 @@ def _readme(df: pd.DataFrame, eq: pd.DataFrame, ratio: pd.DataFrame, bw: float, 
         "## Bond kernel", "",
         f"- Elastic at ~1e5 particles and more, one thread: {el:.3g} bond updates/s; elasto-plastic {pl:.3g}/s "
         "(targets 3e7 and 1.5e7).",
-        f"- Two threads against one (~1e5 particles and more, medians of the same run): {speedup} "
+        f"- Two threads against one (~1e5 particles and more; median of paired, alternating calls): {speedup} "
         "(target 1.6x). The bonds of a group are laid out in 8 chunks of particles (`kernels.chunk_layout`); "
         "a thread writes the forces on its own particles straight into F and keeps the j-forces of the "
         "few bonds that leave its chunk for a serial scatter afterwards. Groups under "
@@ -319,8 +338,8 @@ def _readme(df: pd.DataFrame, eq: pd.DataFrame, ratio: pd.DataFrame, bw: float, 
     text += [
         "## T1, 800 particles, 40 ms, every output file", "",
         f"- Median total wall time in a warm process: {t1['total_s']:.2f} s ({t1['steps']} steps; time loop "
-        f"{t1['loop_s']:.2f} s); output share {100 * t1['output_share']:.1f} % (probes, frames, history; target "
-        "10 %).",
+        f"{t1['loop_s']:.2f} s). Writing the history and the VTU frames takes {100 * t1['writing_share']:.1f} % "
+        f"of it (target 10 %); with the probe records as well, {100 * t1['output_share']:.1f} %.",
         f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with the compilation cache "
         f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one (the one-off compilation).", "",
         "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",

@@ -124,7 +124,7 @@ def test_compiled_kernel_equals_plain_numpy_reference(beta):
     U = np.random.default_rng(2).standard_normal((m.particles.n, 3)) * 1e-5
     F = forces(m, U)
     g = m.groups[0]
-    ref = kernels.forces_numpy(U, g.arrays, m.area, g.par[:, 0], g.par[:, 1])
+    ref = kernels.forces_numpy(U, g.arrays, m.area, g.bond_par()[:, 0], g.bond_par()[:, 1])
     assert np.max(np.abs(F - ref)) <= 1e-12 * np.max(np.abs(ref))
 
 

@@ -1,0 +1,59 @@
+"""The compiled fast paths against their plain counterparts: runs of steps compiled whole against the
+Python step loop, the stress-free kernel variant, and the benchmark's kernel timing on a small block."""
+import numpy as np
+import pytest
+
+from particle import integrate, kernels
+from particle.model import build_model
+from particle.run import simulate
+from particle.scene import load_scene, parse_scene
+from conftest import SCENES, block_scene
+
+
+def _python_steps(self, n):
+    for _ in range(n):
+        self.step(False)
+
+
+@pytest.mark.parametrize("scene_file, t_end", [("steel_beam_elastic.toml", 0.004),      # a load history
+                                               ("steel_beam_plastic.toml", 0.004),      # spring state
+                                               ("tension_plate.toml", 0.002)])          # moving supports
+def test_compiled_runs_of_steps_equal_the_python_step_loop_bit_for_bit(scene_file, t_end, monkeypatch):
+    # Stepper.steps does Stepper.step's operations in the same order, so every recorded number is equal
+    scene = load_scene(SCENES / scene_file, [f"solver.t_end={t_end}"])
+    fast = simulate(scene, progress=False)
+    monkeypatch.setattr(integrate.Stepper, "steps", _python_steps)
+    plain = simulate(scene, progress=False)
+    assert fast.summary["steps_done"] == plain.summary["steps_done"]
+    for name in plain.columns:
+        assert np.array_equal(fast.columns[name], plain.columns[name]), name
+
+
+def test_kernel_without_stress_store_gives_the_same_forces_and_leaves_stresses():
+    m = build_model(parse_scene(block_scene(nx=20, ny=12, solver={"beta": 4.0})))
+    U = np.random.default_rng(5).standard_normal((m.particles.n, 3)) * 1e-5
+    F1, F2 = np.zeros_like(U), np.zeros_like(U)
+    e1 = m.internal_forces(U, F1)
+    g = m.groups[0]
+    before = g.sn.copy()
+    e2 = m.internal_forces(2.0 * U, F2, store=False)
+    assert np.array_equal(F2, 2.0 * F1) and e2[0] == pytest.approx(4.0 * e1[0], rel=1e-12)
+    assert np.array_equal(g.sn, before)
+
+
+def test_unstable_run_is_caught_inside_a_compiled_run_of_steps():
+    # dt far above the limit: the energy check inside the compiled steps stops the run and names the step
+    scene = load_scene(SCENES / "steel_beam_elastic.toml", ["solver.t_end=0.002", "output.history_every=1000"])
+    m = build_model(scene)
+    st = integrate.Stepper(m, 1e-4)
+    with pytest.raises(integrate.Unstable, match=r"unstable at step \d+"):
+        st.steps(500)
+    assert 10 <= st.n < 500
+
+
+def test_benchmark_kernel_rate_on_a_small_block():
+    from studies.bench import kernel_rate
+    one, two = kernel_rate(1000, "elastoplastic", 3)
+    for r in (one, two):
+        assert r["bonds"] > r["particles"] > 900 and np.isfinite(r["bond_updates_per_s"]) and r["us_per_step"] > 0
+    assert one["bytes_per_bond"] == two["bytes_per_bond"] < 300
