@@ -69,8 +69,7 @@ class Stepper:
                 self.step(False)
             return
         g = m.groups[0]
-        threaded = m.threads > 1 and g.n >= m.parallel_min_bonds
-        run = kernels.block_driver(g.law.stress, g.law.energy, m.corotational, threaded)
+        run = kernels.bond_kernel(g.law.code, m.corotational, m.threaded(g), store=False)
         factors = np.array([[h((self.n + s) * self.dt) for h in m.loads.history] for s in range(n)],
                            float).reshape(n, len(m.loads.history))
         done, self.external, kinetic, strain, dissipated, self.scale, bad = run(

@@ -1,7 +1,7 @@
 """Compiled bond kernels: strains, spring law, weighted forces and moments, scatter (eq. 3).
 
-One kernel call processes one group of bonds that share a spring law; the law is a compiled
-function passed in as data, so a scene runs only the laws it uses. Per bond b (i -> image of j):
+One kernel call processes one group of bonds that share a spring law; the law is chosen by its
+code at compile time, so a scene compiles and runs only the laws it uses. Per bond b (i -> image of j):
 
     du = s * U[j] - U[i],   e = (ex, ey), t = (-ey, ex)
     eps = (du . e) / r0,    gam = (du . t) / r0 - (theta_i + s_r theta_j) / 2        (small)
@@ -15,10 +15,14 @@ bond axes (n, m), the exact derivative of the same spring energy.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
+from pathlib import Path
 
 import numba as nb
 import numpy as np
+
+from . import materials
 
 
 CHUNKS = 8      # fixed chunking of every bond group (see `chunk_layout`): the bond order, and so the
@@ -46,80 +50,121 @@ def chunk_layout(i: np.ndarray, j: np.ndarray, n_particles: int, chunks: int = C
     return perm, starts, (starts[1:] - n_cross).astype(np.uint64), coff
 
 
+# On-disk cache: numba keys a closure's cache entry on the values of its cells, so the kernels hold
+# only plain values (flags, and this stamp of the spring laws' source, which numba's own
+# check of this file's time stamp would not see change).
+_LAW_STAMP = hashlib.sha1(Path(materials.__file__).read_bytes()).hexdigest()
+
+
 @functools.lru_cache(maxsize=None)
-def bond_kernel(law, energy, corotational: bool = False, parallel: bool = False, store: bool = True):
-    """The compiled force kernel of one spring law:
-    kernel(U, F, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau) adds the bond forces into F
-    and returns (stored, dissipated) energy [J]. Law, kinematics and threading are bound at compile time
-    (no per-call dispatch; unused branches are removed). Serial: one pass over the bonds in order.
-    Threaded: the chunks of `chunk_layout` in parallel; a thread writes the forces on the particles its
-    chunk owns straight into F and the j-forces of its cross bonds into C, scattered into F afterwards
-    (no races, no per-bond test). `store` = False leaves sn and tau alone (steps without records)."""
+def bond_kernel(law_code: int, corotational: bool = False, parallel: bool = False, store: bool = True):
+    """The compiled kernel of one spring law (`materials.Law.code`):
+
+    run(n, n0, U, V, F, inv_inertia, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
+        external, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
+    -> (steps done, external work, kinetic, strain, dissipated energy [J], scale, bad).
+
+    n = 0: one force call, the bond forces added into F (the other step arguments unused).
+    n > 0: n time steps from step n0 (Stepper.step's operations in its order, without records):
+    F = 0, bond forces, loads with factors[s] (`external_forces`), leapfrog (`advance`), and the energy
+    check of `Integrate`; bad = 1 (non-finite energy) or 2 (energy growth) stops after that step.
+
+    Law, kinematics, threading and `store` (write sn, tau) are bound at compile time (unused branches
+    removed). Serial: one pass over the bonds in order. Threaded: the chunks of `chunk_layout` in
+    parallel; a thread writes the forces on the particles its chunk owns straight into F and the
+    j-forces of its cross bonds into C, scattered into F afterwards (no races, no per-bond test)."""
+    elastic, plastic = law_code == materials.ELASTIC, law_code == materials.PLASTIC   # flags: pruned
     corot = bool(corotational)
     threaded = bool(parallel)
     keep = bool(store)
+    stamp = _LAW_STAMP
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
-    def kernel(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
-        nc = starts.shape[0] - 1 if threaded else 1
-        es = np.zeros(nc)
-        ed = np.zeros(nc)
-        for t in nb.prange(nc):
-            stored = 0.0
-            dissipated = 0.0
-            for part in range(2 if threaded else 1):
-                lo = (starts[t] if part == 0 else mids[t]) if threaded else np.uint64(0)
-                hi = (mids[t] if part == 0 else starts[t + 1]) if threaded else np.uint64(bi.shape[0])
-                for b in range(lo, hi):             # unsigned: no negative-index wrap-around per access
-                    i, j = bi[b], bj[b]
-                    exb, eyb, r = ex[b], ey[b], r0[b]
-                    dux = sx[b] * U[j, 0] - U[i, 0]
-                    duy = sy[b] * U[j, 1] - U[i, 1]
-                    rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
-                    if corot:
-                        dx, dy = r * exb + dux, r * eyb + duy
-                        l = math.sqrt(dx * dx + dy * dy)
-                        eps = (l - r) / r
-                        gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
-                        nx, ny, arm = dx / l, dy / l, r / l
-                    else:
-                        inv = 1.0 / r
-                        eps = (dux * exb + duy * eyb) * inv
-                        gam = (duy * exb - dux * eyb) * inv - rot
-                        nx, ny, arm = exb, eyb, 1.0
-                    p = pid[b]
-                    s_n, s_t = law(b, p, eps, gam, par, st)
-                    if keep:
-                        sn[b] = s_n
-                        tau[b] = s_t
-                    e_s, e_d = energy(b, p, eps, gam, s_n, s_t, par, st)
-                    vol = 0.5 * A * r * (ki[b] + kj[b])
-                    stored += e_s * vol
-                    dissipated += e_d * vol
-                    N, S = A * s_n, A * s_t * arm
-                    fx, fy, m = N * nx - S * ny, N * ny + S * nx, 0.5 * r * A * s_t
-                    c, d = ki[b], kj[b]
-                    F[i, 0] += c * fx
-                    F[i, 1] += c * fy
-                    F[i, 2] += c * m
-                    if part == 0:
-                        F[j, 0] -= d * sx[b] * fx
-                        F[j, 1] -= d * sy[b] * fy
-                        F[j, 2] += d * sr[b] * m
-                    else:
-                        q = coff[t] + (b - mids[t])
-                        C[q, 0] = -d * sx[b] * fx
-                        C[q, 1] = -d * sy[b] * fy
-                        C[q, 2] = d * sr[b] * m
-            es[t] = stored
-            ed[t] = dissipated
-        for t in range(nc if threaded else 0):
-            for b in range(mids[t], starts[t + 1]):
-                q = coff[t] + (b - mids[t])
-                for k in range(3):
-                    F[bj[b], k] += C[q, k]
-        return es.sum(), ed.sum()
-    return kernel
+    def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
+            starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
+        nc = (starts.shape[0] - 1 if threaded else 1) + 0 * len(stamp)
+        kinetic = stored = dissipated = 0.0
+        Ff, Uf = F.reshape(-1), U.reshape(-1)
+        for step in range(max(n, 1)):
+            if n > 0:
+                F[:] = 0.0
+            es = np.zeros(nc)
+            ed = np.zeros(nc)
+            for t in nb.prange(nc):
+                e_stored = 0.0
+                e_dissipated = 0.0
+                for part in range(2 if threaded else 1):
+                    lo = (starts[t] if part == 0 else mids[t]) if threaded else np.uint64(0)
+                    hi = (mids[t] if part == 0 else starts[t + 1]) if threaded else np.uint64(bi.shape[0])
+                    for b in range(lo, hi):             # unsigned: no negative-index wrap-around per access
+                        i, j = bi[b], bj[b]
+                        exb, eyb, r = ex[b], ey[b], r0[b]
+                        dux = sx[b] * U[j, 0] - U[i, 0]
+                        duy = sy[b] * U[j, 1] - U[i, 1]
+                        rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+                        if corot:
+                            dx, dy = r * exb + dux, r * eyb + duy
+                            l = math.sqrt(dx * dx + dy * dy)
+                            eps = (l - r) / r
+                            gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
+                            nx, ny, arm = dx / l, dy / l, r / l
+                        else:
+                            inv_r = 1.0 / r
+                            eps = (dux * exb + duy * eyb) * inv_r
+                            gam = (duy * exb - dux * eyb) * inv_r - rot
+                            nx, ny, arm = exb, eyb, 1.0
+                        p = pid[b]
+                        if elastic:                       # compile-time choice: one law compiled
+                            s_n, s_t = materials.elastic_stress(b, p, eps, gam, par, st)
+                            e_s, e_d = materials.elastic_energy(b, p, eps, gam, s_n, s_t, par, st)
+                        elif plastic:
+                            s_n, s_t = materials.plastic_stress(b, p, eps, gam, par, st)
+                            e_s, e_d = materials.plastic_energy(b, p, eps, gam, s_n, s_t, par, st)
+                        else:
+                            s_n, s_t = materials.concrete_stress(b, p, eps, gam, par, st)
+                            e_s, e_d = materials.concrete_energy(b, p, eps, gam, s_n, s_t, par, st)
+                        if keep:
+                            sn[b] = s_n
+                            tau[b] = s_t
+                        vol = 0.5 * A * r * (ki[b] + kj[b])
+                        e_stored += e_s * vol
+                        e_dissipated += e_d * vol
+                        N, S = A * s_n, A * s_t * arm
+                        fx, fy, m = N * nx - S * ny, N * ny + S * nx, 0.5 * r * A * s_t
+                        c, d = ki[b], kj[b]
+                        F[i, 0] += c * fx
+                        F[i, 1] += c * fy
+                        F[i, 2] += c * m
+                        if part == 0:
+                            F[j, 0] -= d * sx[b] * fx
+                            F[j, 1] -= d * sy[b] * fy
+                            F[j, 2] += d * sr[b] * m
+                        else:
+                            q = coff[t] + (b - mids[t])
+                            C[q, 0] = -d * sx[b] * fx
+                            C[q, 1] = -d * sy[b] * fy
+                            C[q, 2] = d * sr[b] * m
+                es[t] = e_stored
+                ed[t] = e_dissipated
+            for t in range(nc if threaded else 0):
+                for b in range(mids[t], starts[t + 1]):
+                    q = coff[t] + (b - mids[t])
+                    for k in range(3):
+                        F[bj[b], k] += C[q, k]
+            stored, dissipated = es.sum(), ed.sum()
+            if n == 0:
+                break
+            external += external_forces(Ff, Uf, dofs, base, factors[step], moving_pos, f_prev, u_prev)
+            kinetic = advance(U, V, F, inv, free, dt, n0 + step == 0)
+            total = kinetic + stored + dissipated
+            if n0 + step == 0:
+                scale = total
+            if not math.isfinite(total):
+                return step + 1, external, kinetic, stored, dissipated, scale, 1
+            if n0 + step >= 10 and total > 2.0 * max(external, scale) + 1e-30:
+                return step + 1, external, kinetic, stored, dissipated, scale, 2
+        return n, external, kinetic, stored, dissipated, scale, 0
+    return run
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -180,34 +225,3 @@ def forces_numpy(U: np.ndarray, g: dict, A: float, E: np.ndarray, G: np.ndarray)
         F[:, k] += np.bincount(i, g["ki"] * f[:, k], len(U))
         F[:, k] += np.bincount(j, sign[k] * g["kj"] * s[:, k] * f[:, k], len(U))
     return F
-
-
-@functools.lru_cache(maxsize=None)
-def block_driver(law, energy, corotational: bool = False, parallel: bool = False):
-    """Steps without records, compiled whole for a model of one bond group (Stepper.step, repeated):
-    run(n, n0, U, V, F, inv_inertia, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
-    <bond_kernel arguments after (U, F)>) -> (steps done, external work, kinetic, strain, dissipated,
-    scale, bad) with factors[s] the load factors of step n0 + s and bad = 0 (fine), 1 (non-finite energy)
-    or 2 (energy growth, Integrate's check), on which it stops after that step."""
-    force = bond_kernel(law, energy, corotational, parallel, store=False)
-
-    @nb.njit(cache=True, nogil=True, error_model="numpy")
-    def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
-            starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
-        kinetic = strain = dissipated = 0.0
-        Ff, Uf = F.reshape(-1), U.reshape(-1)
-        for s in range(n):
-            F[:] = 0.0
-            strain, dissipated = force(U, F, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid,
-                                       A, par, st, sn, tau)
-            external += external_forces(Ff, Uf, dofs, base, factors[s], moving_pos, f_prev, u_prev)
-            kinetic = advance(U, V, F, inv, free, dt, n0 + s == 0)
-            total = kinetic + strain + dissipated
-            if n0 + s == 0:
-                scale = total
-            if not math.isfinite(total):
-                return s + 1, external, kinetic, strain, dissipated, scale, 1
-            if n0 + s >= 10 and total > 2.0 * max(external, scale) + 1e-30:
-                return s + 1, external, kinetic, strain, dissipated, scale, 2
-        return n, external, kinetic, strain, dissipated, scale, 0
-    return run

@@ -142,12 +142,14 @@ def concrete_energy(b, p, eps, gam, sn, tau, par, st):
     return stored, st[b, 4] + work - 0.5 * env * st[b, 1]
 
 
+ELASTIC, PLASTIC, CONCRETE = 0, 1, 2     # law codes: `kernels.bond_kernel` compiles the one it is given
+
 @dataclass(frozen=True)
 class Law:
-    """A spring law: compiled stress and energy functions, its parameter builder, its state size."""
+    """A spring law: the code of its compiled stress and energy functions (ELASTIC, PLASTIC, CONCRETE),
+    its parameter builder, its state size."""
     name: str
-    stress: Callable
-    energy: Callable
+    code: int
     n_state: int
     params: Callable[[Material, float], list[float]]
     state_names: tuple[str, ...] = ()
@@ -176,12 +178,11 @@ def _composite_params(m: Material, shear_factor: float) -> list[float]:
 
 
 LAWS: dict[str, Law] = {
-    "elastic": Law("elastic", elastic_stress, elastic_energy, 0, _elastic_params),
-    "elastoplastic": Law("elastoplastic", plastic_stress, plastic_energy, 3, _plastic_params,
+    "elastic": Law("elastic", ELASTIC, 0, _elastic_params),
+    "elastoplastic": Law("elastoplastic", PLASTIC, 3, _plastic_params,
                          ("plastic_strain", "plastic_shear", "dissipated")),
-    "composite": Law("composite", plastic_stress, plastic_energy, 3, _composite_params,
-                     ("plastic_strain", "plastic_shear", "dissipated")),
-    "concrete": Law("concrete", concrete_stress, concrete_energy, 6, _concrete_params,
+    "composite": Law("composite", PLASTIC, 3, _composite_params, ("plastic_strain", "plastic_shear", "dissipated")),
+    "concrete": Law("concrete", CONCRETE, 6, _concrete_params,
                     ("compressive_plastic_strain", "max_tensile_strain", "plastic_shear", "shear_failed",
                      "plastic_work", "shear_stress")),
 }

@@ -95,13 +95,17 @@ class Model:
         return the stored (strain) and dissipated energy [J]; `store` keeps the bond stresses."""
         corot = self.corotational if corotational is None else corotational
         stored = dissipated = 0.0
+        idle = _idle_step_args(F)
         for g in self.groups if groups is None else groups:
-            threaded = self.threads > 1 and g.n >= self.parallel_min_bonds
-            kern = kernels.bond_kernel(g.law.stress, g.law.energy, corot, threaded, store)
-            s, d = kern(U, F, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
-            stored += s
-            dissipated += d
+            run = kernels.bond_kernel(g.law.code, corot, self.threaded(g), store)
+            out = run(0, 0, U, *idle, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
+            stored += out[3]
+            dissipated += out[4]
         return stored, dissipated
+
+    def threaded(self, g: BondGroup) -> bool:
+        """Whether group g runs on the threads (see `set_threads`)."""
+        return self.threads > 1 and g.n >= self.parallel_min_bonds
 
     def bond_stress(self) -> tuple[np.ndarray, np.ndarray]:
         """Normal and shear stress of every bond, in the order of `bonds` [Pa]."""
@@ -122,6 +126,12 @@ class Model:
         """The same bonds with elastic springs of the initial moduli (for the stable time step)."""
         return [replace(g, law=LAWS["elastic"], par=np.ascontiguousarray(g.par[:, :2]), st=np.zeros((g.n, 0)),
                         sn=np.zeros(g.n), tau=np.zeros(g.n), cross=np.zeros_like(g.cross)) for g in self.groups]
+
+
+def _idle_step_args(F: np.ndarray) -> tuple:
+    """The time-step arguments of a kernel call with n = 0 (a force call only; they go unused)."""
+    empty, index = np.zeros(0), np.zeros(0, np.int64)
+    return F, F, F, F, 0.0, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0
 
 
 def build_model(scene: Scene) -> Model:
@@ -180,12 +190,28 @@ def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
         _weaken(scene, p, b, idx, par, STRENGTH_COLUMNS[name])
         if name in SOFTENING_COLUMN:
             _crack_band(scene, mats, mi[idx], mj[idx], b.r0[idx], par, SOFTENING_COLUMN[name])
-        rows, pid = np.unique(par, axis=0, return_inverse=True)       # a few distinct rows per scene
-        arrays["pid"] = pid.reshape(-1).astype(np.uint32)
+        rows, pid = _distinct_rows(par)
+        arrays["pid"] = pid
         groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(rows),
                                 np.zeros((len(idx), law.n_state)), np.zeros(len(idx)), np.zeros(len(idx)),
                                 (starts, mids, coff), np.zeros((int((starts[1:] - mids).sum()), 3))))
     return groups
+
+
+def _distinct_rows(par: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct rows, row index of each bond as uint32): each column factorised on its own (1D
+    unique), the codes combined into one integer key (a scene has a few distinct rows)."""
+    key = np.zeros(len(par), np.int64)
+    radix = 1
+    for col in par.T:
+        values, code = np.unique(col, return_inverse=True)
+        if radix * len(values) >= 2 ** 62:                   # too many distinct values for one key
+            key = np.unique(key, return_inverse=True)[1].reshape(-1).astype(np.int64)
+            radix = int(key.max()) + 1 if len(key) else 1
+        key += radix * code.reshape(-1)
+        radix *= len(values)
+    _, first, pid = np.unique(key, return_index=True, return_inverse=True)
+    return par[first], pid.reshape(-1).astype(np.uint32)
 
 
 def crossing(p: Particles, b: Bonds, idx: np.ndarray, axis: str, at: float) -> np.ndarray:

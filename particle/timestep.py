@@ -2,15 +2,47 @@
 
 omega_max^2 is the largest eigenvalue of M^-1 K with the initial (elastic) spring moduli. Rows of
 K carry the per-particle factor c = 2d/n0 (K = C K_w, K_w symmetric), so the symmetric form
-(C M^-1)^1/2 K_w (C M^-1)^1/2 is solved matrix-free with Lanczos, using the force kernel itself.
+(C M^-1)^1/2 K_w (C M^-1)^1/2 is solved matrix-free with Lanczos, using the force kernel itself:
+ARPACK to 1e-8 for models up to LANCZOS_DOFS dofs; above that (where the dense top of a large
+lattice's spectrum makes ARPACK's restarts take minutes) a plain Lanczos run of LANCZOS_STEPS steps,
+whose largest Ritz value theta plus its residual |beta_m s_m| bounds omega_max^2 from above.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import eigh_tridiagonal
 from scipy.sparse.linalg import LinearOperator, eigsh
 
 from .model import Model
 from .scene import SceneError
+
+LANCZOS_DOFS = 50_000       # every shipped scene and study run stays below (ARPACK, 1e-8)
+LANCZOS_STEPS = 200        # over-estimate of omega_max below 2e-4 on lattices of 3e3 to 1.3e4 particles
+
+
+def lanczos_upper(matvec, n: int, steps: int | None = None, seed: int = 0) -> float:
+    """Upper estimate theta_max + |beta_m s_m| of the largest eigenvalue of a symmetric operator from
+    `steps` Lanczos steps without reorthogonalisation (the extreme Ritz value is unaffected by the
+    loss of orthogonality; its residual bounds the distance to an eigenvalue)."""
+    steps = LANCZOS_STEPS if steps is None else steps
+    q = np.random.default_rng(seed).standard_normal(n)
+    q /= np.linalg.norm(q)
+    q_prev = np.zeros(n)
+    alpha, beta = [], []
+    b = 0.0
+    for _ in range(min(steps, n)):
+        w = matvec(q) - b * q_prev
+        a = float(q @ w)
+        w -= a * q
+        alpha.append(a)
+        b = float(np.linalg.norm(w))
+        beta.append(b)
+        if b == 0.0:
+            break
+        q_prev, q = q, w / b
+    theta, s = eigh_tridiagonal(np.array(alpha), np.array(beta[:-1]), select="i",
+                                select_range=(len(alpha) - 1, len(alpha) - 1))
+    return float(theta[0] + abs(beta[-1] * s[-1, 0]))
 
 
 def omega_max(model: Model, tol: float = 1e-8) -> float:
@@ -29,6 +61,8 @@ def omega_max(model: Model, tol: float = 1e-8) -> float:
         model.internal_forces(U, F, groups, corotational=False)
         return -scale * F.ravel()
 
+    if 3 * n > LANCZOS_DOFS:
+        return float(np.sqrt(lanczos_upper(matvec, 3 * n)))
     op = LinearOperator((3 * n, 3 * n), matvec=matvec, dtype=float)
     v0 = np.random.default_rng(0).standard_normal(3 * n)
     lam = eigsh(op, k=1, which="LA", tol=tol, v0=v0, return_eigenvectors=False, ncv=min(3 * n, 40))[0]

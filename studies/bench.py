@@ -160,7 +160,8 @@ def t1_equal_accuracy(quick: bool) -> tuple[pd.DataFrame, pd.DataFrame]:
             q2 = fem[fem["element"] == "quad2"]
             best = lambda d: d.loc[d["wall_s"].idxmin()] if len(d) else None
             p, f, f2 = best(pm), best(fem), best(q2)
-            label = lambda r: f"{r['method']} {r['element']} D={r['spacing_m']}" if r is not None else "none"
+            label = lambda r: ("none" if r is None else f"D = {1e3 * r['spacing_m']:.0f} mm" if r["method"] == "pm"
+                               else f"{r['element']} h = {1e3 * r['spacing_m']:.0f} mm")
             ratios.append({"case": kind, "tolerance_pct": tol, "cheapest_pm": label(p),
                            "pm_s": p["wall_s"] if p is not None else np.nan, "cheapest_fem": label(f),
                            "fem_s": f["wall_s"] if f is not None else np.nan,
@@ -328,8 +329,9 @@ def _readme(df: pd.DataFrame, eq: pd.DataFrame, ratio: pd.DataFrame, bw: float, 
         f"model arrays ({int(big['particles'])} particles, set up in {big['setup_s']:.1f} s).",
         f"- Fraction of the triad bandwidth used (DRAM traffic model in table.csv, `bytes_moved_per_bond`): "
         f"one thread {fr(1)}; two threads {fr(2)}. One thread is bound by the per-bond instruction chain "
-        "(two divisions by r0, the law, the energy, six read-modify-write updates of F), not by memory; two "
-        "threads bring the elastic kernel close to the two-thread bandwidth.", "",
+        "(a division, the spring law and its energy, six read-modify-write updates of F, about twenty arrays "
+        "in flight, some spilled to the stack), not by memory; with two threads the elastic kernel comes "
+        "within reach of the two-thread bandwidth.", "",
     ]
     if million is not None:
         text += [f"A {million['particles']}-particle scene ({million['bonds']} bonds): set-up "
@@ -340,8 +342,9 @@ def _readme(df: pd.DataFrame, eq: pd.DataFrame, ratio: pd.DataFrame, bw: float, 
         f"- Median total wall time in a warm process: {t1['total_s']:.2f} s ({t1['steps']} steps; time loop "
         f"{t1['loop_s']:.2f} s). Writing the history and the VTU frames takes {100 * t1['writing_share']:.1f} % "
         f"of it (target 10 %); with the probe records as well, {100 * t1['output_share']:.1f} %.",
-        f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with the compilation cache "
-        f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one (the one-off compilation).", "",
+        f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with numba's on-disk cache "
+        f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one (the one-off compilation, "
+        f"{t1['process_cold_cache_s'] - t1['process_warm_cache_s']:.1f} s).", "",
         "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
         "Cheapest run within each tolerance of the reference, and the wall-time ratio (equal_accuracy_ratio.csv):",
         "",

@@ -57,3 +57,34 @@ def test_benchmark_kernel_rate_on_a_small_block():
     for r in (one, two):
         assert r["bonds"] > r["particles"] > 900 and np.isfinite(r["bond_updates_per_s"]) and r["us_per_step"] > 0
     assert one["bytes_per_bond"] == two["bytes_per_bond"] < 300
+
+
+def test_plain_lanczos_bounds_the_arpack_omega_max_from_above_closely():
+    # the large-model path of the stable time step: never below ARPACK's converged value, at most 1e-3 above
+    from particle import timestep
+    m = build_model(parse_scene(block_scene(nx=60, ny=40, solver={"beta": 4.0},
+                                            symmetry={"s": {"axis": "x", "at": 0.6}})))
+    exact = timestep.omega_max(m)
+    saved = timestep.LANCZOS_DOFS
+    try:
+        timestep.LANCZOS_DOFS = 0
+        upper = timestep.omega_max(m)
+    finally:
+        timestep.LANCZOS_DOFS = saved
+    assert exact <= upper <= exact * (1 + 1e-3)
+
+
+def test_an_elastic_scene_compiles_no_inelastic_law(tmp_path):
+    # "simulate only the effects a scene calls for": the kernel is specialised on its law at compile time;
+    # an empty numba cache makes the fresh process compile what it runs
+    import os
+    import subprocess
+    import sys
+    code = ("from particle.run import simulate; from particle.scene import load_scene; from particle import materials; "
+            f"simulate(load_scene({str(SCENES / 'steel_beam_elastic.toml')!r}, ['solver.t_end=1e-4']), progress=False); "
+            "print(len(materials.elastic_stress.signatures), len(materials.plastic_stress.signatures), "
+            "len(materials.concrete_stress.signatures))")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=env).stdout.split()
+    assert out == ["1", "0", "0"]
