@@ -14,6 +14,20 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 
+def peak_memory_mb() -> float:
+    """Peak resident memory of this process [MB]: VmHWM of /proc/self/status where there is one (its
+    own peak; ru_maxrss is carried over an exec, so a process spawned by a large parent would report
+    the parent's peak), else ru_maxrss."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def atomic_write_bytes(path: str | Path, data: bytes, sync: bool = True) -> None:
     """Write to a temporary file beside `path`, then rename: readers see the old or the new file,
     never a part. `sync` also flushes it to disk first (survives a power cut, not only a kill)."""

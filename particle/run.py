@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import resource
 import signal
 import threading
 import time
@@ -16,7 +15,7 @@ from . import checkpoint
 from .frames import frame_data
 from .integrate import Stepper, Unstable, run_steps
 from .model import Model, build_model
-from .output import FrameWriter, probe_peaks, write_history, write_summary
+from .output import FrameWriter, peak_memory_mb, probe_peaks, write_history, write_summary
 from .probes import ENERGIES, ProbeSet, State
 from .scene import Probe, Scene, SceneError
 from .timestep import stable_dt
@@ -171,7 +170,7 @@ def _summary(scene, model, dt, dt_crit, n_steps, done, t, columns, units, energy
         "t_end": scene.solver.t_end, "setup_time_s": setup_time, "wall_time_s": wall,
         "us_per_step": 1e6 * wall / max(done, 1),
         "output_time_s": {**output_time, "total": sum(output_time.values())},
-        "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_memory_mb": peak_memory_mb(),
         "probes": probe_peaks(t, columns, units),
         "energy": {**{k: (v[-1] if v else None) for k, v in energy.items()},
                    "max_rel_error": energy_error(energy)},

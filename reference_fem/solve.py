@@ -9,7 +9,6 @@ dt = safety * 2 / omega_max of the constrained lumped system (Lanczos), safety <
 from __future__ import annotations
 
 import math
-import resource
 import sys
 import time
 from dataclasses import dataclass
@@ -19,7 +18,7 @@ from typing import Any, Callable
 import numpy as np
 import scipy.sparse as sp
 
-from particle.output import FrameWriter, probe_peaks, write_history, write_summary
+from particle.output import FrameWriter, peak_memory_mb, probe_peaks, write_history, write_summary
 from particle.scene import Material, Scene, SceneError
 from . import boundary, operators
 from .frames import frame_data, subcells
@@ -242,7 +241,7 @@ def _simulate(scene: Scene, progress: bool, out_dir: Path | None) -> tuple:
                    "quadrature_points": len(model.w)},
         "dt": model.dt, "steps": n, "t_end": n * model.dt,
         "wall_time_s": time.perf_counter() - t0, "setup_time_s": setup,
-        "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_memory_mb": peak_memory_mb(),
         "probes": probe_peaks(t, columns, units),
         "energy": {k: energy[k] for k in ("kinetic", "strain", "dissipated", "external")}
                   | {"max_rel_error": max_rel_error(wext, err)},

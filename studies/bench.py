@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import time
@@ -20,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from particle.model import build_model
+from particle.output import peak_memory_mb
 from particle.run import simulate
 from particle.scene import load_scene, parse_scene
 from particle.timestep import stable_dt
@@ -110,7 +110,7 @@ def kernel_rate(n_particles: int, material: str, repeats: int) -> list[dict]:
                      "speedup_2_threads": ratio if threads == 2 else 1.0,
                      "bytes_per_bond": bond_bytes / model.bonds.n, "written_bytes_per_bond": written / model.bonds.n,
                      "bytes_per_particle": particle_bytes / n,
-                     "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0})
+                     "peak_rss_mb": peak_memory_mb()})
     return rows
 
 
@@ -217,7 +217,7 @@ def million_steps(n_particles: int = 1_000_000, steps: int = 100) -> dict:
         stepper.step(False)
     run = time.perf_counter() - t0
     return {"particles": model.particles.n, "bonds": model.bonds.n, "setup_s": setup, "steps": steps,
-            "run_s": run, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+            "run_s": run, "peak_rss_mb": peak_memory_mb()}
 
 
 def main(argv: list[str] | None = None) -> int:

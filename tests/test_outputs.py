@@ -80,3 +80,14 @@ def test_interrupted_run_flushes_history_and_summary(tmp_path):
     assert s["status"] == "interrupted" and "interrupted" in s["reason"]
     df = read_history(tmp_path / "history.csv")
     assert 0 < df["t"].iloc[-1] < 10.0 and len(df) == len(res.t)
+
+
+def test_peak_memory_is_the_process_own_not_its_parents():
+    # ru_maxrss survives exec, so a case spawned by a large parent (the test run, a study driver) would
+    # report the parent's peak; the summary's peak memory must be the spawned process's own
+    import subprocess
+    import sys
+    ballast = np.ones(400 * 2 ** 20 // 8)          # the parent touches 400 MB
+    code = "from particle.output import peak_memory_mb; print(peak_memory_mb())"
+    child = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+    assert ballast.sum() > 0 and child < 300.0
