@@ -6,7 +6,6 @@ growth check, and the callbacks that record history and frames.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -102,19 +101,15 @@ class Stepper:
         return State(t, U_n, v_n, kinetic, strain, dissipated, self.external)
 
     def _check(self, t, kinetic, strain, dissipated) -> None:
-        """Abort on a non-finite energy, or (after 10 steps, once the trapezoidal work has caught up)
-        when kinetic + strain + dissipated exceeds twice the larger of the external work and the
-        initial energy: an instability grows exponentially and crosses that bound within a few steps."""
+        """Abort on the energy check of `kernels.energy_check`, naming step, time and particle."""
         total = kinetic + strain + dissipated
         if self.n == 0:
             self.scale = total
-        bad = None
-        if not math.isfinite(total):
-            bad = "non-finite energy (displacement or force is NaN or inf)"
-        elif self.n >= 10 and total > 2.0 * max(self.external, self.scale) + 1e-30:
-            bad = (f"energy growth: kinetic + strain + dissipated = {total:.6g} J against external work "
+        code = kernels.energy_check(self.n, total, self.external, self.scale)
+        if code:
+            bad = ("non-finite energy (displacement or force is NaN or inf)" if code == 1 else
+                   f"energy growth: kinetic + strain + dissipated = {total:.6g} J against external work "
                    f"{self.external:.6g} J")
-        if bad:
             U = np.where(np.isfinite(self.U), self.U, np.inf)
             p = int(np.argmax(np.abs(U).max(axis=1)))
             raise Unstable(f"unstable at step {self.n}, t = {t:.6g} s: {bad}; largest motion at particle {p} "

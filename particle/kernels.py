@@ -82,7 +82,7 @@ def bond_kernel(law_code: int, corotational: bool = False, parallel: bool = Fals
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
     def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
             starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
-        nc = (starts.shape[0] - 1 if threaded else 1) + 0 * len(stamp)
+        nc = (starts.shape[0] - 1 if threaded else 1) + 0 * len(stamp)    # stamp: a cell, see above
         kinetic = stored = dissipated = 0.0
         Ff, Uf = F.reshape(-1), U.reshape(-1)
         for step in range(max(n, 1)):
@@ -159,12 +159,23 @@ def bond_kernel(law_code: int, corotational: bool = False, parallel: bool = Fals
             total = kinetic + stored + dissipated
             if n0 + step == 0:
                 scale = total
-            if not math.isfinite(total):
-                return step + 1, external, kinetic, stored, dissipated, scale, 1
-            if n0 + step >= 10 and total > 2.0 * max(external, scale) + 1e-30:
-                return step + 1, external, kinetic, stored, dissipated, scale, 2
+            bad = energy_check(n0 + step, total, external, scale)
+            if bad:
+                return step + 1, external, kinetic, stored, dissipated, scale, bad
         return n, external, kinetic, stored, dissipated, scale, 0
     return run
+
+
+@nb.njit(cache=True, nogil=True)
+def energy_check(step, total, external, scale):
+    """1 if the energy kinetic + strain + dissipated is not finite; 2 if, after 10 steps (once the
+    trapezoidal work has caught up), it exceeds twice the larger of the external work and the initial
+    energy `scale` (an instability grows exponentially and crosses that bound within a few steps); else 0."""
+    if not math.isfinite(total):
+        return 1
+    if step >= 10 and total > 2.0 * max(external, scale) + 1e-30:
+        return 2
+    return 0
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -210,7 +221,7 @@ def external_forces(F, U, dofs, base, factors, moving_pos, f_prev, u_prev):
 
 
 def forces_numpy(U: np.ndarray, g: dict, A: float, E: np.ndarray, G: np.ndarray) -> np.ndarray:
-    """Plain vectorised reference of `forces_small` for elastic springs (for tests)."""
+    """Plain vectorised reference of the small-strain elastic bond kernel (for tests)."""
     i, j = g["i"], g["j"]
     du_x = g["sx"] * U[j, 0] - U[i, 0]
     du_y = g["sy"] * U[j, 1] - U[i, 1]

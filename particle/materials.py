@@ -3,7 +3,8 @@
 A law's stress function (b, p, eps, gam, par, st) -> (sn, tau) and energy function
 (b, p, eps, gam, sn, tau, par, st) -> (stored, dissipated) densities [J/m3] (called after it) take the
 bond b and its parameter row p. Parameters live in a table `par` of a group's distinct rows (a bond
-holds the index of its row); columns 0 and 1 are always the initial moduli (E, G_eff) so that the stable time step and the stored energy are computed alike for every law.
+holds the index of its row); columns 0 and 1 are always the initial moduli (E, G_eff) so that the
+stable time step and the stored energy are computed alike for every law.
 State lives in a per-bond array `st` that only laws with state allocate ("simulate only the
 effects a scene calls for"); its last column is the dissipated energy density [J/m3].
 """
@@ -143,6 +144,7 @@ def concrete_energy(b, p, eps, gam, sn, tau, par, st):
 
 
 ELASTIC, PLASTIC, CONCRETE = 0, 1, 2     # law codes: `kernels.bond_kernel` compiles the one it is given
+
 
 @dataclass(frozen=True)
 class Law:

@@ -16,8 +16,8 @@ from .scene import History, Scene, SceneError
 from .selection import select
 
 BOND_FIELDS = ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "ki", "kj", "pid")
-KERNEL_DTYPES = {"i": np.uint32, "j": np.uint32, "sx": np.int8, "sy": np.int8, "sr": np.int8}   # unsigned
-# indices need no negative-index wrap-around; the image signs are exactly +-1
+# unsigned indices need no negative-index wrap-around in the kernel; the image signs are exactly +-1
+KERNEL_DTYPES = {"i": np.uint32, "j": np.uint32, "sx": np.int8, "sy": np.int8, "sr": np.int8}
 PARALLEL_MIN_BONDS = 4_000      # below this a group's kernel runs serially (starting threads costs ~10 us a call)
 
 

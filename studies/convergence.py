@@ -40,7 +40,7 @@ def cases(quick: bool) -> list[Case]:
 def gci(h: list[float], f: list[float], ref: float | None = None) -> dict:
     """GCI of the three finest of grids h (coarse to fine) with values f; `ref` adds the error of f_ext and
     the order observed against it on the two finest grids."""
-    (h3, h2, h1), (f3, f2, f1) = h[-3:], f[-3:]
+    (_, h2, h1), (f3, f2, f1) = h[-3:], f[-3:]
     r = h2 / h1
     ratio = (f3 - f2) / (f2 - f1)
     p = math.log(abs(ratio)) / math.log(r)

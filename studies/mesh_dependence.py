@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from .common import Case, Results, require_scene
-from .report import fmt, history_figure, signed, write_readme, write_table
+from .report import fmt, history_figure, write_readme, write_table
 
 NAME = "mesh_dependence"
 TITLE = "Mesh-size dependence of softening, PM against DEM (paper Fig. 23, 24)"

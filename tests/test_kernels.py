@@ -3,7 +3,7 @@ Python step loop, the stress-free kernel variant, and the benchmark's kernel tim
 import numpy as np
 import pytest
 
-from particle import integrate, kernels
+from particle import integrate
 from particle.model import build_model
 from particle.run import simulate
 from particle.scene import load_scene, parse_scene

@@ -3,7 +3,6 @@ the field; none gives another exception or starts computing."""
 import copy
 import tomllib
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -115,7 +115,7 @@ def test_cantilever_deflected_past_ten_percent_of_its_length_stays_stable():
     scene["supports"] = {"clamp": {"kind": "fixed", "select": {"edge": "left"}}}
     scene["loads"] = {"tip": {"select": {"edge": "right"}, "force": P, "direction": [0.0, -1.0],
                               "history": {"kind": "table", "points": [[0.0, 0.0], [0.2, 1.0]]}}}
-    scene["probes"] = {f"tip": {"kind": "displacement", "at": [1.0, 0.025], "component": "y"},
+    scene["probes"] = {"tip": {"kind": "displacement", "at": [1.0, 0.025], "component": "y"},
                        **{k: {"kind": "energy", "component": k} for k in ("kinetic", "strain", "external")}}
     scene["output"] = {"history_every": 100}
     res = simulate(parse_scene(scene), progress=False)
