@@ -26,7 +26,8 @@ INDEX = 22                      # position in the reports index
 AXIS_PROBE = 'probes.axis_v={kind="displacement", at=[1.6, 0.1], component="y"}'
 PROBES = {"load_point_v": "load point (top, midspan)", "axis_v": "neutral axis (mid-depth, midspan)",
           "section_mean": "section mean (midspan, Simpson of top, axis, bottom)"}
-TARGET_GCI = 0.1       # %: the GCI_fine a converged reference must reach for peak and period
+TARGET_GCI = 0.1       # %: the numerical uncertainty (GCI_fine, or 3 x spread where not asymptotic) a converged
+                       # reference must stay below for peak and period
 
 
 def meshes(quick: bool) -> list[tuple[str, float, int]]:
@@ -129,7 +130,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
             # the refined times are good to a small fraction of dt); 1e-4 of dt is taken as the floor
             res = 1e-9 * df[f"{probe} {q}"].iloc[-1] if q.startswith("peak") else 1e-4 * 1e-3 * df["dt [us]"].iloc[-1]
             g = verdict(h, list(df[f"{probe} {q}"]), res)
-            grows.append({"probe": where, "quantity": q} | g | {"GCI < 0.1 %": bool(g["GCI fine [%]"] < TARGET_GCI)})
+            grows.append({"probe": where, "quantity": q} | g | {"uncertainty < 0.1 %": bool(g["uncertainty [%]"] < TARGET_GCI)})
     g = pd.DataFrame(grows)
     write_table(g, out, "gci")
 
@@ -174,14 +175,18 @@ def report(results: Results, out: Path, quick: bool) -> None:
         write_table(sup, out, "support")
     tables = ["table", "gci", "series"] + (["support"] if sens and base20 is not None else [])
 
-    ok = g["GCI < 0.1 %"].all()
+    ok = g["uncertainty < 0.1 %"].all()
+    n_gci = int(g["asymptotic"].sum())
     parts = []
+
+    def stated(v: pd.Series) -> str:
+        if v["asymptotic"]:
+            return f"p = {fmt(v['observed order p'])}, GCI_fine = {fmt(v['GCI fine [%]'])} %"
+        return (f"no GCI, not asymptotic: {v['why not asymptotic']}; uncertainty {v['uncertainty rule']} = "
+                f"{fmt(v['uncertainty [%]'])} %")
     for where in PROBES.values():
         pk, T = gi.loc[(where, "peak [mm]")], gi.loc[(where, "period [ms]")]
-        parts.append(f"{where}: peak {fmt(pk['f1 (fine)'])} mm (p = {fmt(pk['observed order p'])}, GCI_fine = "
-                     f"{fmt(pk['GCI fine [%]'])} %{'' if pk['asymptotic'] else ', not asymptotic: ' + pk['why not asymptotic']}), "
-                     f"period {fmt(T['f1 (fine)'])} ms (p = {fmt(T['observed order p'])}, GCI_fine = {fmt(T['GCI fine [%]'])} %"
-                     f"{'' if T['asymptotic'] else ', not asymptotic: ' + T['why not asymptotic']})")
+        parts.append(f"{where}: peak {fmt(pk['f1 (fine)'])} mm ({stated(pk)}), period {fmt(T['f1 (fine)'])} ms ({stated(T)})")
     names = list(series)
 
     def versus(probe: str) -> str:
@@ -208,10 +213,14 @@ def report(results: Results, out: Path, quick: bool) -> None:
                  + " and the period by " + " and ".join(f"{signed(sup_t.loc[k, 'period change [%]'])}" for k in SUPPORT_SPANS)
                  + ".")
     finding = (f"FEM {', '.join(dict.fromkeys(df['element']))} on h = {' / '.join(fmt(x) for x in h)} mm: "
-               + "; ".join(parts) + f". GCI_fine < {TARGET_GCI} % for every peak and period: {fmt(bool(ok))}. " + expl)
+               + "; ".join(parts) + f". Numerical uncertainty < {TARGET_GCI} % for every peak and period: {fmt(bool(ok))} "
+               f"(a GCI for {n_gci} of {len(g)} quantities; the others are outside the asymptotic range and carry "
+               f"3 x their grid spread instead). " + expl)
     notes.append("GCI (Fs = 1.25, observed order solved for any refinement ratio) only where the three grids converge "
                  "monotonically with an observed order in [0.5, 6] and differences above the resolution of the measure; "
-                 "elsewhere the uncertainty is the grid spread and no GCI is given. The period is the spacing of the "
+                 "elsewhere no GCI is given and the uncertainty is 3 x the grid spread (max - min over the grids; the rule "
+                 "of Eca & Hoekstra 2014 for oscillatory or anomalous convergence), or the spread alone where the "
+                 "differences are at the resolution of the measure. The period is the spacing of the "
                  "maxima after the pulse (one interval within 40 ms).")
     notes.append(f"Runs made with code version {code_version()} (hash of particle/ and reference_fem/).")
     curves = [dict(t=r.history["t"], y=_signal(r, "axis_v"), label=f"{r.case.meta['element']} h = {fmt(_h_mm(r))} mm",

@@ -10,8 +10,10 @@ e21 = f2 - f1, e32 = f3 - f2, R = e21/e32 (convergence ratio), s = sign(R). The 
 f_ext = f1 + (f1 - f2)/(r21^p - 1),  GCI_fine = Fs |(f1 - f2)/f1| / (r21^p - 1), Fs = 1.25.
 
 Asymptotic range: monotone convergence (0 < R < 1), both differences above the resolution of the
-measure, and p within [P_MIN, P_MAX]. Outside it no GCI is given; the uncertainty is then the spread of the
-grid values, (max - min) / |f1|.
+measure, and p within [P_MIN, P_MAX]. Outside it no GCI is given. The uncertainty is then
+FS_ANOMALOUS * Delta_M / |f1|, Delta_M = max - min of the grid values, FS_ANOMALOUS = 3: the rule of
+Eca & Hoekstra (2014, J. Comput. Phys. 262, 104-130) for oscillatory or anomalous convergence; where the
+grid differences are at the resolution of the measure (noise), it is the spread Delta_M / |f1| itself.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import math
 from typing import Sequence
 
 FS = 1.25
+FS_ANOMALOUS = 3.0
 P_MIN, P_MAX = 0.5, 6.0
 
 
@@ -56,7 +59,8 @@ def gci(h: Sequence[float], f: Sequence[float], resolution: float = 0.0) -> dict
     """Observed order, asymptotic-range verdict (with its reason), Richardson value and GCI_fine [%] of the three
     finest of grids h (coarse to fine) with solutions f. `resolution` is the absolute resolution of the
     measure: differences below it are noise. Outside the asymptotic range the GCI and f_ext are NaN and
-    `uncertainty [%]` is the grid spread."""
+    `uncertainty [%]` is FS_ANOMALOUS x the grid spread (the spread alone where the differences are noise);
+    `uncertainty rule` names which of the three applied."""
     (h3, h2, h1), (f3, f2, f1) = h[-3:], f[-3:]
     e21, e32 = f2 - f1, f3 - f2
     R = e21 / e32 if e32 != 0 else float("inf")
@@ -78,17 +82,24 @@ def gci(h: Sequence[float], f: Sequence[float], resolution: float = 0.0) -> dict
         rp = (h2 / h1) ** p
         out["Richardson f_ext"] = f1 + (f1 - f2) / (rp - 1.0)
         out["GCI fine [%]"] = 100.0 * FS * abs(e21 / f1) / (rp - 1.0)
-    out["uncertainty [%]"] = out["GCI fine [%]"] if not why else out["grid spread [%]"]
+    if not why:
+        out["uncertainty [%]"], out["uncertainty rule"] = out["GCI fine [%]"], "GCI"
+    elif "resolution" in why:
+        out["uncertainty [%]"], out["uncertainty rule"] = out["grid spread [%]"], "spread (noise)"
+    else:
+        out["uncertainty [%]"] = FS_ANOMALOUS * out["grid spread [%]"]
+        out["uncertainty rule"] = f"{FS_ANOMALOUS:g} x spread"
     return out
 
 
 def verdict(h: Sequence[float], f: Sequence[float], resolution: float = 0.0) -> dict:
-    """`gci` on three or more grids; on fewer, no order and no GCI, the uncertainty is the spread of two grids
-    (NaN for one)."""
+    """`gci` on three or more grids; on fewer, no order and no GCI, the uncertainty is FS_ANOMALOUS x the
+    spread of two grids (NaN for one)."""
     if len(f) >= 3:
         return gci(h, f, resolution)
     return {"f1 (fine)": f[-1], "observed order p": float("nan"), "asymptotic": False,
             "why not asymptotic": f"{len(f)} grid(s) only",
             "Richardson f_ext": float("nan"), "GCI fine [%]": float("nan"),
             "grid spread [%]": spread(f) if len(f) > 1 else float("nan"),
-            "uncertainty [%]": spread(f) if len(f) > 1 else float("nan")}
+            "uncertainty [%]": FS_ANOMALOUS * spread(f) if len(f) > 1 else float("nan"),
+            "uncertainty rule": f"{FS_ANOMALOUS:g} x spread"}

@@ -1,6 +1,6 @@
 """Solution verification of T2, T3 and T4: three grids (and the dt spread from the time-step study) for every
 quantity the reports compare with the paper or the FEM; observed order and GCI where the grids are in the
-asymptotic range, else the grid spread. The table `uncertainty.csv` is the one the other reports cite.
+asymptotic range, else 3 x the grid spread (`studies.gci`). The table `uncertainty.csv` is the one the other reports cite.
 """
 from __future__ import annotations
 
@@ -207,15 +207,16 @@ def report(results: Results, out: Path, quick: bool) -> None:
     t4c = cdf[cdf["comparison"].str.startswith("T4 PM")].set_index("quantity")
     finding = (
         f"{n_asym} of {len(unc)} quantities are in the asymptotic range on their three grids (GCI given); the others get "
-        f"the grid spread. Largest total uncertainty: {worst['test']} {worst['solver']} {worst['quantity']} "
+        f"3 x the grid spread. Largest total uncertainty: {worst['test']} {worst['solver']} {worst['quantity']} "
         f"{fmt(worst['total uncertainty [%]'])} %. T2, finest PM ({fmt(t2[-1].case.meta['h_mm'])} mm) against the finest "
         f"FEM J2: " + ", ".join(f"{q.split(' [')[0]} {signed(fine.loc[q, 'difference [%]'])} (PM +- "
                                 f"{fmt(fine.loc[q, 'our uncertainty [%]'])} %, FEM +- {fmt(fine.loc[q, 'reference uncertainty [%]'])} %)"
                                 for q in fine.index)
         + f". T4 at the paper's 20 mm grid: elasto-plastic peak {fmt(t4c.loc['peak [mm]', 'ours'])} mm against the paper's "
-        f"6 mm, +- {fmt(t4c.loc['peak [mm]', 'our uncertainty [%]'])} % numerical uncertainty (grid spread + dt spread).")
-    notes = ["Uncertainty of a quantity: GCI_fine (Fs = 1.25) where its three grids are asymptotic, else the grid "
-             "spread (max - min) / finest; plus the dt spread over dt, dt/2, dt/4 at the base grid (the time-step "
+        f"6 mm, +- {fmt(t4c.loc['peak [mm]', 'our uncertainty [%]'])} % numerical uncertainty (3 x grid spread + dt spread).")
+    notes = ["Uncertainty of a quantity: GCI_fine (Fs = 1.25) where its three grids are asymptotic, else 3 x the grid "
+             "spread (max - min) / finest (Eca & Hoekstra 2014 for oscillatory or anomalous convergence; the spread "
+             "alone where the differences are at the resolution of the measure); plus the dt spread over dt, dt/2, dt/4 at the base grid (the time-step "
              "study's runs) where it was run; total = grid + dt. FEM J2 dt is its stability limit x 0.8 (no dt study).",
              "Per comparison, our uncertainty is that of the compared grid: Fs |f - f_ext| / |f| plus the dt spread "
              "where the grids are asymptotic, else the quantity's total. 'beyond the uncertainties' compares |difference| "
@@ -233,7 +234,7 @@ def _figure(unc: pd.DataFrame, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(9, 0.32 * len(unc) + 1.2))
     labels = [f"{r['test']} {r['solver']}: {r['quantity']}" for _, r in unc.iterrows()]
     y = np.arange(len(unc))
-    ax.barh(y, unc["grid uncertainty [%]"], label="grid (GCI or spread)")
+    ax.barh(y, unc["grid uncertainty [%]"], label="grid (GCI or 3 x spread)")
     ax.barh(y, unc["dt spread [%]"].fillna(0.0), left=unc["grid uncertainty [%]"], label="dt spread")
     ax.set_yticks(y, labels, fontsize=7)
     ax.set_xscale("symlog", linthresh=0.01)

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from studies.gci import FS, gci, observed_order
+from studies.gci import FS, FS_ANOMALOUS, gci, observed_order
 
 pytestmark = pytest.mark.verification
 
@@ -30,12 +30,22 @@ def test_observed_order_and_richardson_recover_a_power_law_on_any_ratio(h, p):
     assert abs(f[2] - 10.0) / 10.0 * 100 <= g["GCI fine [%]"]
 
 
-def test_oscillatory_sequence_is_not_asymptotic_and_gets_the_grid_spread():
+def test_oscillatory_sequence_is_not_asymptotic_and_gets_three_times_the_grid_spread():
     h, f = (4.0, 2.0, 1.0), [10.4, 9.9, 10.1]
     g = gci(h, f)
     assert not g["asymptotic"] and "oscillatory" in g["why not asymptotic"]
     assert math.isnan(g["GCI fine [%]"]) and math.isnan(g["Richardson f_ext"])
-    assert g["uncertainty [%]"] == pytest.approx(100 * 0.5 / 10.1)
+    assert FS_ANOMALOUS == 3.0 and g["uncertainty rule"] == "3 x spread"
+    assert g["uncertainty [%]"] == pytest.approx(3 * 100 * 0.5 / 10.1)
+
+
+def test_oscillatory_uncertainty_bounds_the_error_of_a_damped_oscillation():
+    # f(h) = f0 + c (-1)^k h^p on h = 1/2^k: the finest value's true error lies inside 3 x the spread
+    h = (4.0, 2.0, 1.0)
+    f = [10.0 + 0.2 * (-1) ** k * x ** 1.5 for k, x in enumerate(h)]
+    g = gci(h, f)
+    assert "oscillatory" in g["why not asymptotic"]
+    assert abs(f[2] - 10.0) / f[2] * 100 <= g["uncertainty [%]"]
 
 
 def test_divergent_sequence_is_not_asymptotic():
@@ -68,10 +78,10 @@ def test_only_the_three_finest_grids_are_used():
     assert gci(h, f)["observed order p"] == pytest.approx(2.0, rel=1e-6)
 
 
-def test_fewer_than_three_grids_give_no_order_and_the_spread():
+def test_fewer_than_three_grids_give_no_order_and_three_times_the_spread():
     from studies.gci import verdict
     two = verdict((2.0, 1.0), [10.2, 10.0])
     assert not two["asymptotic"] and math.isnan(two["GCI fine [%]"]) and math.isnan(two["observed order p"])
-    assert two["uncertainty [%]"] == pytest.approx(2.0)
+    assert two["uncertainty [%]"] == pytest.approx(3 * 2.0)
     assert math.isnan(verdict((1.0,), [10.0])["uncertainty [%]"])
     assert verdict((4.0, 2.0, 1.0), sequence((4.0, 2.0, 1.0)))["asymptotic"]
