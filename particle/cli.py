@@ -75,7 +75,10 @@ def _main(argv: list[str] | None) -> int:
     check_threads(args.threads)
     for w in warnings(scene):
         print(f"warning: {w}", file=sys.stderr)
-    if scene.solver.method != "fem":
+    if scene.solver.method == "fem":
+        from reference_fem.resources import estimate as fem_estimate
+        check(fem_estimate(scene), args.allow_large)
+    else:
         check(estimate(scene), args.allow_large)
     out = args.resume or args.out
     res = simulate(scene, out, progress=not args.quiet, resume=args.resume is not None, threads=args.threads)
@@ -105,10 +108,14 @@ def info(scene, build_limit: int = INFO_BUILD_PARTICLES) -> dict:
     """Sizes, dt and an estimate of the run time from a short timed burst of steps; first the estimates
     of `resources.estimate` (memory, dt, steps, run time) made without building the model, which is
     all that is done above `build_limit` particles."""
-    if scene.solver.method == "fem":
-        from reference_fem.solve import info as fem_info
-        return fem_info(scene)
     from .resources import estimate, warnings
+    if scene.solver.method == "fem":
+        from reference_fem.resources import estimate as fem_estimate
+        from reference_fem.solve import info as fem_info
+        est = {"scene": scene.title, "method": "fem", **fem_estimate(scene), "warnings": warnings(scene)}
+        if est["dofs"] > 20 * build_limit:
+            return {**est, "note": f"the mesh is not built above {20 * build_limit} dofs; the values are estimates"}
+        return est | fem_info(scene)
     est = {"scene": scene.title, "method": scene.solver.method, **estimate(scene), "warnings": warnings(scene)}
     if est["particles"] > build_limit:
         return {**est, "note": f"the model is not built above {build_limit} particles (its set-up alone takes "

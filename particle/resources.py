@@ -46,7 +46,7 @@ def _bonds_per_particle(scene: Scene) -> float:
     return len(off) / 2.0
 
 
-def _patch(scene: Scene) -> Scene:
+def patch_scene(scene: Scene) -> Scene:
     """Every body cut to at most PATCH x PATCH particles (a composite body keeps its depth), without
     supports, loads, probes, weaken lines, symmetry or initial velocities."""
     raw = copy.deepcopy(scene.raw)
@@ -74,14 +74,15 @@ def estimate(scene: Scene) -> dict:
     dt = scene.solver.dt
     if dt is None:
         try:
-            w = omega_max(build_model(_patch(scene)))
+            w = omega_max(build_model(patch_scene(scene)))
         except SceneError:                # a patch the scene's own checks would refuse: no estimate
             w = 0.0
         dt = scene.solver.safety * 2.0 / w if w > 0 else None
     steps = math.ceil(scene.solver.t_end / dt - 1e-9) if dt else None
     per_step = (bonds * sum(s * SECONDS_PER_BOND[law] for s, law in zip(share, law_of_body))
                 + 3 * particles * SECONDS_PER_DOF)
-    return {"size_field": f"bodies.{next(iter(scene.bodies))}.spacing", "particles": particles, "bonds_estimate": int(bonds), "memory_estimate_mb": round(memory, 1),
+    return {"size_field": f"bodies.{next(iter(scene.bodies))}.spacing", "size_label": f"{particles} particles",
+            "particles": particles, "bonds_estimate": int(bonds), "memory_estimate_mb": round(memory, 1),
             "dt_estimate": dt, "steps_estimate": steps, "run_time_estimate_s": steps * per_step if steps else None,
             "available_memory_mb": round(available_memory_mb(), 1)}
 
@@ -106,11 +107,12 @@ def available_memory_mb() -> float:
 
 
 def check(est: dict, allow_large: bool = False) -> None:
-    """Refuse an estimate beyond the available memory or MAX_STEPS steps (unless `allow_large`)."""
+    """Refuse an estimate (of any solver: `size_field`, `size_label`, memory and steps) beyond the available
+    memory or MAX_STEPS steps (unless `allow_large`)."""
     if allow_large:
         return
     if est["memory_estimate_mb"] > est["available_memory_mb"]:
-        raise SceneError(est["size_field"], f"{est['particles']} particles",
+        raise SceneError(est["size_field"], est["size_label"],
                          f"need about {est['memory_estimate_mb']:.0f} MB, {est['available_memory_mb']:.0f} MB are "
                          "available; use a coarser spacing or pass --allow-large")
     if est["steps_estimate"] is not None and est["steps_estimate"] > MAX_STEPS:

@@ -130,6 +130,8 @@ def build_model(scene: Scene, threads: int = 1) -> Model:
     rho = np.array([scene.materials[scene.bodies[n].material].density for n in fm.body_names])[fm.body]
     m = operators.lumped_mass(fm, rho * scene.solver.mass_scaling)
     fixed = boundary.fixed_dofs(fm, scene)
+    if fixed.all():
+        raise SceneError("supports", list(scene.supports), "hold every dof of every node: nothing can move")
     motions = boundary.motions(fm, scene)
     D_qp = np.empty((len(w),) + groups[0].D.shape)
     for g in groups:

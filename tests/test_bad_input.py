@@ -322,6 +322,42 @@ def test_degenerate_models_get_one_line(tmp_path, capsys, case):
     one_line_error(capsys, f"'{field}'")
 
 
+@pytest.mark.parametrize("case", ["all_fixed", "one_particle", "one_row_normal_y"])
+def test_degenerate_models_on_the_fem_get_one_line_or_run(tmp_path, capsys, case):
+    raw = tiny_scene(shape=(1, 1) if case == "one_particle" else (4, 1 if case == "one_row_normal_y" else 3))
+    if case == "all_fixed":
+        raw["supports"] = {"all": {"kind": "fixed", "select": {"box": [-1.0, -1.0, 1.0, 1.0]}}}
+    elif case == "one_row_normal_y":
+        raw["probes"] = {"s": {"kind": "bond_stress", "at": [0.01, 0.005], "component": "normal_y"}}
+    scene = write_toml(tmp_path / "s.toml", raw)
+    code = main(["run", str(scene), "--out", str(tmp_path / "o"), "--quiet", "--solver", "fem"])
+    if case == "all_fixed":
+        assert code == 2
+        one_line_error(capsys, "'supports'")
+    elif code != 0:
+        assert code == 2
+        assert re.search(r"scene field '[^']+'", one_line_error(capsys, "scene field"))
+
+
+def test_fem_resource_estimate_refuses_a_huge_mesh_before_meshing(tmp_path, capsys, monkeypatch):
+    import reference_fem.solve as fem
+    monkeypatch.setattr(fem, "build_model", lambda *a, **k: pytest.fail("meshed before the estimate"))
+    assert main(["run", str(T1), "--out", str(tmp_path), "--solver", "fem", "--set", "solver.dt=1e-6",
+                 "--set", "bodies.beam.spacing=0.0001", *SHORT]) == 2
+    assert "FEM dofs" in one_line_error(capsys, "'bodies.beam.spacing'")
+
+
+def test_fem_resource_estimate_counts_the_mesh_it_builds():
+    from reference_fem.mesh import build_mesh
+    from reference_fem.resources import counts, estimate
+    for element in ("quad1", "quad2", "hex1"):
+        scene = load_scene(T1, [f'solver.fem_element="{element}"', "bodies.beam.spacing=0.04"])
+        c, fm = counts(scene), build_mesh(scene)
+        assert (c["elements"], c["nodes"], c["dofs"]) == (fm.n_elements, fm.n_nodes, fm.n_dofs)
+    est = estimate(load_scene(T1, ['solver.method="fem"']))
+    assert est["dt_estimate"] > 0 and est["steps_estimate"] > 0 and est["memory_estimate_mb"] > 0
+
+
 @pytest.mark.parametrize("damage", ["empty", "truncated", "bitflip", "garbage"])
 def test_damaged_checkpoint_is_refused_by_name(tmp_path, capsys, damage):
     sets = ["--set", "solver.t_end=1e-4", "--set", "output.frames_every=0", "--set", "output.checkpoint_every=10",
