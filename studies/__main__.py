@@ -106,8 +106,12 @@ def main(argv: list[str] | None = None) -> int:
     cache_only = args.command == "report"
     executor = None if cache_only else make_executor(args.jobs, args.scheduler)
     t0 = time.perf_counter()
-    for name in names:
-        run_study(name, args.quick, executor, cache_only, progress=not getattr(args, "quiet", False))
+    try:
+        for name in names:
+            run_study(name, args.quick, executor, cache_only, progress=not getattr(args, "quiet", False))
+    finally:
+        if hasattr(executor, "close"):
+            executor.close()
     write_index(reports_root(), INDEX_ORDER)
     print(f"done in {time.perf_counter() - t0:.0f} s; index: {reports_root() / 'README.md'}", flush=True)
     return 0

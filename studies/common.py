@@ -26,7 +26,6 @@ from particle.scene import Scene, apply_overrides, parse_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "studies" / "scenes"
-OPTIONAL_ERRORS = (ImportError, AttributeError, NotImplementedError)
 
 
 class Skipped(Exception):
@@ -148,11 +147,18 @@ class Serial:
 
 
 class Pool:
-    """A local process pool of `jobs` workers."""
+    """A local process pool of `jobs` workers, started on first use and kept for every later study of the
+    sweep (the workers' imports and numba cache loads are paid once)."""
 
     def __init__(self, jobs: int, isolated: bool = False):
         self.jobs, self.isolated = jobs, isolated
         self.label = "isolated (one fresh process per case, serial)" if isolated else f"process pool, {jobs} jobs"
+        self._pool: ProcessPoolExecutor | None = None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
         import multiprocessing as mp
@@ -163,10 +169,11 @@ class Pool:
                     fut = ex.submit(fn, *args)
                     yield i, fut.exception() or fut.result()
             return
-        with ProcessPoolExecutor(self.jobs, mp_context=ctx) as ex:
-            futs = {ex.submit(fn, *args): i for i, (_, fn, args) in enumerate(tasks)}
-            for fut in as_completed(futs):
-                yield futs[fut], fut.exception() or fut.result()
+        if self._pool is None or self._pool._broken:         # a worker died (e.g. killed): start afresh
+            self._pool = ProcessPoolExecutor(self.jobs, mp_context=ctx)
+        futs = {self._pool.submit(fn, *args): i for i, (_, fn, args) in enumerate(tasks)}
+        for fut in as_completed(futs):
+            yield futs[fut], fut.exception() or fut.result()
 
 
 class DaskScheduler:
