@@ -31,9 +31,9 @@ MARKERS = {"PM": "o", "PM corrected": "D", "DEM": "s", "FEM": "^"}
 def _sweep(quick: bool, scene: str) -> list[Case]:
     elastic = scene == beam.ELASTIC
     if quick:
-        pm = [(n, 1) for n in ((200, 800, 3200) if elastic else (200, 800))] + [(n, 4) for n in (200, 800)] * elastic
+        pm = [(n, 1) for n in (200, 800)] + [(n, 4) for n in (200, 800)] * elastic
         dem = (200, 800) if elastic else (200,)
-        fem = [("quad1", 0.04)] + [("quad2", 0.04)] * elastic
+        fem = [("quad1", 0.04)]
     else:
         pm = [(n, 1) for n in (200, 800, 3200, 12800)] + [(n, 4) for n in (200, 800, 3200)]
         dem = (200, 800, 3200)

@@ -69,8 +69,8 @@ def fem_case(spacing: float, element: str = "quad2", refine: int = 1, scene: str
 
 
 def fem_reference(quick: bool, scene: str = ELASTIC) -> Case:
-    """The finest FEM of the studies: quad2 at h = 10 mm (quick: 40 mm)."""
-    return fem_case(0.04 if quick else 0.01, "quad2", scene=scene)
+    """The finest FEM of the studies: quad2 at h = 10 mm (quick: quad1 at 40 mm, the cheapest mesh)."""
+    return fem_case(0.04, "quad1", scene=scene) if quick else fem_case(0.01, "quad2", scene=scene)
 
 
 def deflection_probe(scene: Scene) -> str:

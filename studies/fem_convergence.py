@@ -34,7 +34,7 @@ def meshes(quick: bool) -> list[tuple[str, float, int]]:
     """(element, spacing, refine), coarse to fine; mesh size h = spacing / refine. The GCI uses the three finest
     that ran; the two finest full meshes (13.3 and 10 mm, about 3.4x and 8x the cost of 20 mm) are optional."""
     if quick:
-        return [("quad1", 0.04, 1), ("quad1", 0.02, 1), ("quad1", 0.04, 3)]
+        return [("quad1", 0.04, 1), ("quad1", 0.02, 1)]          # two grids: no order, 3 x spread
     return [("quad2", 0.04, 1), ("quad2", 0.02, 1), ("quad2", 0.04, 3), ("quad2", 0.01, 1)]
 
 

@@ -23,6 +23,12 @@ NAME = "fig13_readings"
 TITLE = "Fig. 13: readings of the untreated boundary that could give \"about half\""
 INDEX = 15                      # position in the reports index
 SIZES = (200, 800)
+
+
+def sizes(quick: bool) -> tuple[int, ...]:
+    """Particle counts (quick: the coarsest only)."""
+    return SIZES[:1] if quick else SIZES
+
 FULL = ("bodies.beam.size=[3.2, 0.2]", "symmetry={}", "loads.impact.force=1e6",
         'loads.impact.select={edge = "top", span = [1.58, 1.62]}',
         'supports.far_end={kind = "roller", fix = "y", select = {edge = "right", span = [0.08, 0.12]}}')
@@ -59,7 +65,7 @@ def _case(n: int, label: str, treated: bool) -> Case:
 
 
 def cases(quick: bool) -> list[Case]:
-    return [_case(n, r, t) for n in SIZES for r in READINGS for t in (True, False)]
+    return [_case(n, r, t) for n in sizes(quick) for r in READINGS for t in (True, False)]
 
 
 def report(results: Results, out: Path, quick: bool) -> None:
@@ -79,7 +85,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
                            "untreated / treated [%]": 100 * d.loc[(n, rd, "off"), "peak [mm]"] / d.loc[(n, rd, "on"), "peak [mm]"],
                            "untreated / treated period [%]":
                                100 * d.loc[(n, rd, "off"), "period [ms]"] / d.loc[(n, rd, "on"), "period [ms]"]}
-                          for rd in READINGS for n in SIZES])
+                          for rd in READINGS for n in sizes(quick)])
     write_table(ratio, out, "ratio")
     panels = [(f"{rd} (N = 200)", [dict(t=t, y=y, label=f"treatment {r.case.meta['treatment']}") for r in res
                                    if r.case.meta["reading"] == rd and r.case.meta["N"] == 200

@@ -42,11 +42,14 @@ def _case(n: int, shear: str = "Mohr-Coulomb", patch: int = 40, beta: float = 2)
 
 
 def cases(quick: bool) -> list[Case]:
+    """Every variant at 600 and 2400 particles (quick: 2400 only for the Mohr-Coulomb and no-shear-failure
+    baselines, which decide artefact or physical length and its cause)."""
     require_scene(SCENE)
-    out = [_case(n, s) for n in (600, 2400) for s in SHEAR]
-    out += [_case(n, patch=p) for n in (600, 2400) for p in PATCH_MM if p != 40]
+    fine = () if quick else (2400,)
+    out = [_case(n, s) for n in (600, 2400) for s in SHEAR if not (quick and n == 2400 and s not in list(SHEAR)[:2])]
+    out += [_case(n, patch=p) for n in (600, *fine) for p in PATCH_MM if p != 40]
     out += [_case(600, patch=p, shear="no shear failure") for p in (20, 200)]
-    out += [_case(n, beta=4) for n in (600, 2400)]
+    out += [_case(n, beta=4) for n in (600, *fine)]
     return out
 
 

@@ -28,13 +28,18 @@ def t2_sizes(quick: bool) -> tuple[int, ...]:
 def t2_fem(quick: bool) -> list[Case]:
     """FEM J2 meshes, coarse to fine (h = spacing / refine). Two quad2 meshes: a third (13.3 or 10 mm) did not fit
     the time on the shared machine, so the FEM J2 uncertainty is the two-mesh spread."""
-    meshes = [("quad1", 0.04, 1), ("quad1", 0.02, 1)] if quick else [("quad2", 0.04, 1), ("quad2", 0.02, 1)]
+    meshes = [("quad1", 0.04, 1)] if quick else [("quad2", 0.04, 1), ("quad2", 0.02, 1)]
     out = [beam.fem_case(s, e, k, scene=beam.PLASTIC) for e, s, k in meshes]
     return out[:1] + [Case(c.name, c.scene, c.overrides, c.meta, optional=True) for c in out[1:]]
 
 
 def t3_sizes(quick: bool) -> tuple[int, ...]:
     return mesh_dependence.sizes(quick, "PM")
+
+
+def t3_dt_size(quick: bool) -> int:
+    """The T3 particle count of the dt, dt/2, dt/4 runs (quick: the coarsest)."""
+    return t3_sizes(quick)[0] if quick else 600
 
 
 def t4_spacings(quick: bool) -> tuple[float, ...]:
@@ -66,7 +71,7 @@ def _t2(n: int) -> Case:
 
 def cases(quick: bool) -> list[Case]:
     out = [_t2(n) for n in t2_sizes(quick)]
-    out += [_t3(n) for n in t3_sizes(quick)] + [_t3(600, s) for s in (0.4, 0.2)]
+    out += [_t3(n) for n in t3_sizes(quick)] + [_t3(t3_dt_size(quick), s) for s in DT_SAFETIES[1:]]
     out += [_t4(s, el) for el in (False, True) for s in t4_spacings(quick)]
     out += [timestep.case(t, s) for t in ("T2", "T4") for s in DT_SAFETIES]
     return out + t2_fem(quick)
@@ -154,7 +159,8 @@ def report(results: Results, out: Path, quick: bool) -> None:
     t2 = pick(_t2(n).name for n in t2_sizes(quick))
     fem = [r for r in pick(c.name for c in t2_fem(quick)) if r is not None]
     t3 = [r for r in pick(_t3(n).name for n in t3_sizes(quick)) if r is not None]
-    t3_dt = pick([_t3(600).name] + [_t3(600, s).name for s in DT_SAFETIES[1:]])
+    n3 = t3_dt_size(quick)
+    t3_dt = pick([_t3(n3).name] + [_t3(n3, s).name for s in DT_SAFETIES[1:]])
     dt = {t: pick(timestep.case(t, s).name for s in DT_SAFETIES) for t in ("T2", "T4")}
     t4 = pick(_t4(s, False).name for s in t4_spacings(quick))
     t4e = pick(_t4(s, True).name for s in t4_spacings(quick))

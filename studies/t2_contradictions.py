@@ -12,7 +12,7 @@
    the beta = 1 value (softer but stronger). beta = 4 with the yield stress divided by its capacity
    ratio has beta = 1's plastic capacity; if it then peaks above beta = 1, the diagonals' yield is the
    cause. Tested at 200 and 800 particles (3200 was not affordable on the shared machine).
-The FEM reference is quad1 at h = 20 mm (0.29 % error against the finest FEM on this beam in the
+The FEM reference is quad1 at h = 20 mm (quick: 40 mm; 0.29 % error against the finest FEM on this beam in the
 accuracy_cost study; quad2 was not affordable on the shared machine).
 """
 from __future__ import annotations
@@ -67,7 +67,7 @@ def cases(quick: bool) -> list[Case]:
     for n in (200, 800):
         out += [_variant(n, 1, "as printed", ()), _variant(n, 4, "as printed", ()),
                 _variant(n, 4, "beta 1 plastic capacity", (f"materials.steel.yield_stress={YIELD / ratio:.8g}",))]
-    out.append(beam.fem_case(0.02, "quad1", scene=beam.PLASTIC))
+    out.append(beam.fem_case(0.04 if quick else 0.02, "quad1", scene=beam.PLASTIC))
     return list({c.name: c for c in out}.values())
 
 
@@ -94,7 +94,8 @@ def report(results: Results, out: Path, quick: bool) -> None:
         f"{fmt(d.loc[(n, 4, 'beta 1 plastic capacity'), 'peak [mm]'])} mm" for n in sizes)
     c1, c4 = cap.set_index("beta").loc[1], cap.set_index("beta").loc[4]
     finding = (
-        f"Contradiction 1 (paper: the PM at 200 particles peaks a little below the FEM; FEM quad1 h = 20 mm peaks at "
+        f"Contradiction 1 (paper: the PM at 200 particles peaks a little below the FEM; FEM "
+        f"{fem.case.meta['element'] + ' h = ' + fmt(fem.case.meta['h_mm']) + ' mm' if fem else ''} peaks at "
         f"{fmt(1e3 * mf.peak) if mf else 'n/a'} mm). Peak against the FEM: {one}. Contradiction 2 (paper: beta = 4 peaks "
         f"higher). Per interior particle, beta = 4 has {fmt(c4.iloc[0] / c1.iloc[0] * 100)} % of beta = 1's elastic and "
         f"{fmt(c4.iloc[1] / c1.iloc[1] * 100)} % of its plastic axial capacity (the diagonals yield too); peaks: {two}.")
@@ -121,7 +122,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
          "still peaks lower")])
     curves = [(f"N = {n}", [dict(t=t, y=y, label=f"beta = {r.case.meta['beta']}, {r.case.meta['variant']}")
                             for r in res if r.case.meta.get("N") == n for t, y in [beam.deflection(r)]]
-               + ([dict(t=t, y=y, label="FEM quad1 h = 20 mm", color="k", ls="-.") for t, y in [beam.deflection(fem)]]
+               + ([dict(t=t, y=y, label=f"FEM {fem.case.meta['element']} h = {fmt(fem.case.meta['h_mm'])} mm", color="k", ls="-.") for t, y in [beam.deflection(fem)]]
                   if fem else [])) for n in (200, 800)]
     history_figure(curves, out / "fig_t2_variants.png", ylabel="load-point displacement (down) [mm]")
     write_readme(out, NAME, TITLE, finding, quick, tables=["table", "capacity"], figures=["fig_t2_variants.png"],

@@ -5,7 +5,8 @@ the particle method as printed (softening_modulus 100 N/mm2, independent of D), 
 G_F at beta = 1 and beta = 4, the DEM, the particle method with a fixed physical influence radius
 Ar = 12.5 mm (beta = (Ar / D)^2), the crack band with exponential softening (the same G_F, another
 curve shape), and the FEM crack band (reference_fem; optional). Each at D = 12.5, 6.25, 3.125 mm
-(quick: the two coarsest; the FEM at the two coarsest only, its finest run would take ~45 min here),
+(quick: the two coarsest, the FEM the coarsest; the FEM at the two coarsest only, its finest run would take
+~45 min here),
 plus a rate check (half the loading rate) of the shipped model at D = 6.25 mm.
 
 Metric and acceptance criterion (fixed before any run): the peak load lies inside the measured peak band
@@ -55,9 +56,10 @@ def measured() -> pd.DataFrame:
 
 
 def spacings(quick: bool, variant: str) -> tuple[float, ...]:
-    if quick or variant == "FEM crack band":
-        return SPACINGS[:2]
-    return SPACINGS
+    """D per variant: the three spacings; the FEM the two coarsest; quick the two coarsest, the FEM the coarsest."""
+    if variant == "FEM crack band":
+        return SPACINGS[:1] if quick else SPACINGS[:2]
+    return SPACINGS[:2] if quick else SPACINGS
 
 
 def _overrides(variant: str, D: float, rate: float = RATE) -> tuple[str, ...]:
