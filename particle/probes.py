@@ -72,7 +72,9 @@ Term = tuple[tuple, np.ndarray, np.ndarray]         # (source, indices into it, 
 class ProbeSet:
     """All probes of a scene as one linear map over a few sampled entries of the state: a record keeps
     `sample(s)` (the entries of U, V, the energies and the group stresses that any probe reads), and
-    `values(samples)` applies the probes' weights to all records at once."""
+    `values(samples)` applies the probes' weights to all records at once. The energy `error` probe is
+    KE + SE + D - W - E0, E0 = its value in the first record (the energy the run starts with, as in
+    the summary's energy error)."""
 
     def __init__(self, model: Model, probes: dict[str, Probe]):
         self.model = model
@@ -92,6 +94,7 @@ class ProbeSet:
         rows, weights = (np.concatenate(c) if c else np.zeros(0) for c in (rows, weights))
         self.n_samples = len(rows)
         self.columns = [(np.flatnonzero(rows == r), weights[rows == r]) for r in range(len(self.names))]
+        self.from_start = [r for r, pr in enumerate(probes.values()) if pr.kind == "energy" and pr.component == "error"]
 
     def sample(self, s: State) -> np.ndarray:
         """The state entries the probes read, at `s` (bond stresses from the last force call)."""
@@ -114,6 +117,8 @@ class ProbeSet:
         out = np.zeros((len(samples), len(self.names)))
         for r, (cols, w) in enumerate(self.columns):
             out[:, r] = samples[:, cols] @ w
+        if len(out):
+            out[:, self.from_start] -= out[0, self.from_start]
         return out
 
 

@@ -67,12 +67,16 @@ def test_free_body_with_an_initial_velocity_keeps_its_kinetic_energy():
     v = (3.0, -1.0)
     raw = body_scene(10, 3, initial_velocity={"all": {"select": {"box": [-1.0, -1.0, 1.0, 1.0]}, "value": list(v)}},
                      probes={"ke": {"kind": "energy", "component": "kinetic"},
-                             "se": {"kind": "energy", "component": "strain"}})
+                             "se": {"kind": "energy", "component": "strain"},
+                             "err": {"kind": "energy", "component": "error"}})
     res = simulate(parse_scene(raw), None, progress=False)
     assert res.summary["status"] == "complete"
     M = RHO * 10 * D * 3 * D * B
-    assert np.allclose(res.columns["ke"], 0.5 * M * (v[0] ** 2 + v[1] ** 2), rtol=1e-12, atol=0)
+    E0 = 0.5 * M * (v[0] ** 2 + v[1] ** 2)
+    assert np.allclose(res.columns["ke"], E0, rtol=1e-12, atol=0)
     assert np.max(np.abs(res.columns["se"])) < 1e-20 * M
+    # the error probe counts the initial energy E0, as the summary does: KE + SE + D - W - E0 = 0, not E0
+    assert np.max(np.abs(res.columns["err"])) < 1e-12 * E0
 
 
 @pytest.mark.verification
