@@ -1,4 +1,4 @@
-"""Particles on the square lattice of the scene's bodies: positions, masses, inertias (SPEC §1)."""
+"""Particles on the square lattice of the scene's bodies: positions, masses, inertias."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,4 +1,4 @@
-"""T1 / T2 steel beam: cases, measured peak and period, the series references (SPEC §4, §6).
+"""T1 / T2 steel beam: cases, measured peak and period, the series references.
 
 Measured as in tests/test_t1_elastic.py: y = -history['load_point_v'] (downward positive), the first
 peak refined by a parabola, the period as the mean spacing of the maxima after the 5 ms pulse.

@@ -228,7 +228,7 @@ def _finding(df: pd.DataFrame, g: pd.DataFrame, fund: pd.DataFrame) -> tuple[str
             "measured periods are off by "
             + ", ".join(signed(v) for v in fund[fund["variant"] == var]["measured period discretisation [%]"]) + ".")
     notes = [
-        "Geometry (issue item 3): supports and loads stay where the scene's selections put them (the end support on the "
+        "Geometry: supports and loads stay where the scene's selections put them (the end support on the "
         "centres of the end column, at D/2; the load on the top particles of the patch). The shift this makes (span L - D) "
         "is reported, not removed: it is the `geometry shift` column, a closed-form part of the discretisation error that "
         "vanishes as D -> 0. `discretisation` compares the particle method with the beam its lattice is at the same D.",

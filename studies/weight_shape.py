@@ -1,4 +1,4 @@
-"""Shape of the weight function (the paper's future work; SPEC §8): weights "paper", "linear", "cosine"
+"""Shape of the weight function (the paper's future work): weights "paper", "linear", "cosine"
 at beta = 2 and 4, and the paper weight with a 10 % larger influence radius at beta = 2 (so that the
 diagonal neighbours, which sit exactly at Ar, get a non-zero weight). T1 elastic, treatment on.
 """

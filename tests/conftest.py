@@ -6,16 +6,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reference_fem.series import Beam, euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
+from studies.beam import beam_of
+
+from particle.scene import load_scene
+from reference_fem.series import euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "studies" / "scenes"
 T1 = SCENES / "steel_beam_elastic.toml"
 
-# T1 (SPEC §4): span 3.2 m, depth 0.2 m, width 0.1 m, E = 200 GPa, nu = 0.3, rho = 7850 kg/m3,
-# triangular pulse P = 1000 kN (peak 2.5 ms, zero 5 ms) at midspan of the full beam.
-T1_BEAM = Beam(L=3.2, h=0.2, b=0.1, E=2e11, nu=0.3, rho=7850.0)
-T1_PULSE = ([0.0, 2.5e-3, 5e-3], [0.0, 1e6, 0.0])
+# T1, the one definition the tests use, built from the shipped scene (the full beam of the half model):
+# span 3.2 m, depth 0.2 m, width 0.1 m, E = 200 GPa, nu = 0.3, rho = 7850 kg/m3, triangular pulse
+# P = 1000 kN (peak 2.5 ms, zero 5 ms) at midspan; test_series checks these against the stated values.
+T1_BEAM, T1_PULSE = beam_of(load_scene(T1))
 
 
 def peak_and_period(t: np.ndarray, down: np.ndarray) -> tuple[float, float, float]:

@@ -147,7 +147,7 @@ def test_quarter_span_shear_section_against_the_fem(tmp_path):
 def test_cut_of_factor_zero_carries_no_shear_at_zero_normal_force():
     """Mohr-Coulomb with cohesion 0 and sigma = 0: |tau| <= 0. The rc_beam concrete, a weaken line of
     factor 0: open the cut in tension, then slide it at zero opening. Before: c = 0/0 = NaN, the limit
-    never tripped and the cut sheared elastically (535 N in the issue)."""
+    never tripped and the cut sheared elastically (535 N before the fix)."""
     raw = raw_of(SCENES / "tension_plate.toml")
     raw["weaken"]["middle"]["factor"] = 0.0
     model = build_model(parse_scene(raw))

@@ -11,6 +11,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.linalg import eigsh
 
+from conftest import T1_BEAM, T1_PULSE
 from particle.output import read_history
 from particle.scene import load_scene
 from reference_fem import operators, series
@@ -41,8 +42,7 @@ def peak_and_period(t: np.ndarray, uy: np.ndarray) -> tuple[float, float]:
 
 
 def timoshenko(t: np.ndarray) -> tuple[float, float]:
-    beam = series.Beam(L=3.2, h=0.2, b=0.1, E=2.0e11, nu=0.3, rho=7850.0)
-    w = series.midspan_response(series.timoshenko_modes(beam), t, [0.0, 2.5e-3, 5e-3], [0.0, 1.0e6, 0.0])
+    w = series.midspan_response(series.timoshenko_modes(T1_BEAM), t, *T1_PULSE)
     return peak_and_period(t, -w)
 
 
@@ -94,8 +94,7 @@ def test_fundamental_period_converges_with_a_spread_support():
 
 
 def timoshenko_omega1() -> float:
-    beam = series.Beam(L=3.2, h=0.2, b=0.1, E=2.0e11, nu=0.3, rho=7850.0)
-    return float(np.min(series.timoshenko_modes(beam).omega))
+    return float(np.min(series.timoshenko_modes(T1_BEAM).omega))
 
 
 @pytest.mark.validation

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reference_fem.series import Beam, euler_bernoulli_modes
+from conftest import T1_BEAM
+from reference_fem.series import euler_bernoulli_modes
 from studies.fem_convergence import spread_load
 
 pytestmark = pytest.mark.validation
@@ -14,7 +15,7 @@ pytestmark = pytest.mark.validation
 def test_spread_load_gives_the_static_midspan_deflection_of_a_patch_load(a_over_L):
     # simply supported beam, total load P uniform over a midspan length a:
     # delta = P (L^3 - L a^2 / 2 + a^3 / 8) / (48 EI); the modal static sum is sum gain_n / omega_n^2
-    b = Beam(L=3.2, h=0.2, b=0.1, E=2e11, nu=0.3, rho=7850.0)
+    b = T1_BEAM
     a = a_over_L * b.L
     modes = spread_load(euler_bernoulli_modes(b, tol=1e-12), b.L, a, 1)
     static = float(np.sum(modes.gain / modes.omega ** 2))

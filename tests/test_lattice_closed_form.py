@@ -1,4 +1,4 @@
-"""The discrete equations in closed form: the spectrum of two bonded particles (SPEC §1 model).
+"""The discrete equations in closed form: the spectrum of two bonded particles.
 
 Bond along x, A = D b, m = rho D^2 b, I = m D^2/6, c = 2d/n0 = 1 (the treatment gives n0 = 4), moment arm
 a r0 (a = 1/2): the pair has four zero modes (two translations, the rigid rotation, the antisymmetric

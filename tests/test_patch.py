@@ -69,7 +69,7 @@ def test_uniform_strain_gives_E_eps_in_the_interior_beta1():
 
 @pytest.mark.parametrize("shear_factor", [1.0, 2.0])
 def test_pure_shear_gives_effective_modulus_shear_factor_G_over_2(shear_factor):
-    # SPEC §8: with gamma = (du . t)/r0 - (theta_i + theta_j)/2 the printed tangential term gives G/2
+    # with gamma = (du . t)/r0 - (theta_i + theta_j)/2 the printed tangential term gives G/2
     m = model_of(beta=1.0, shear_factor=shear_factor)
     x = m.particles.x
     g = 1e-4
@@ -110,7 +110,7 @@ def test_ghost_and_interior_n0_agree_to_round_off():
 
 
 def test_beta2_with_eq1_equals_beta1():
-    # SPEC §8: on the square lattice the diagonal neighbours sit exactly at Ar for beta = 2 and get w = 0
+    # on the square lattice the diagonal neighbours sit exactly at Ar for beta = 2 and get w = 0
     a, b = model_of(beta=1.0), model_of(beta=2.0)
     assert a.bonds.n == b.bonds.n and np.array_equal(a.bonds.w, b.bonds.w)
     assert b.bonds.n0_interior == 4.0

@@ -21,7 +21,7 @@ def t4(*overrides: str):
 
 def test_composite_particles_follow_eq_11_12_and_table_1():
     # Table 1 (composite): 2.969 g/cm3, 36.8e3 N/mm2, nu 0.163, compressive 58 N/mm2; eq. 12b gives
-    # 33.7 N/mm2 in tension where the table prints 31 (SPEC §4): the scene takes 31, the formula 33.7
+    # 33.7 N/mm2 in tension where the table prints 31: the scene takes 31, the formula 33.7
     c = load_scene(T4).materials["composite"]
     assert c.density == pytest.approx(2969.0, rel=2e-4)
     assert c.E == pytest.approx(36.8e9, rel=2e-3)
@@ -38,8 +38,8 @@ def test_composite_particles_follow_eq_11_12_and_table_1():
 def test_elastic_rc_beam_against_the_transformed_section_series():
     # Timoshenko series of the layered (transformed) section, EI and mass per length with the bars;
     # span between the end particle centres, 2 (1.0 - D/2) = 1.98 m, support at the end particle as the
-    # series assumes; shear stiffness kappa G_eff A with the lattice's G_eff = shear_factor G / 2
-    # (SPEC §8), i.e. the beam the lattice converges to. Issue 5 tolerance: 3 % on peak and period.
+    # series assumes; shear stiffness kappa G_eff A with the lattice's G_eff = shear_factor G / 2,
+    # i.e. the beam the lattice converges to. Tolerance: 3 % on peak and period.
     scene = load_scene(T4)
     res = t4("solver.elastic=true", "supports.end.select={point=[0.0, 0.0]}", "output.history_every=1")
     layers = tuple((b.origin[1], b.origin[1] + b.size[1], scene.materials[b.material].E,
@@ -70,7 +70,7 @@ def test_below_cracking_and_yield_the_inelastic_run_equals_the_elastic_run():
 
 @pytest.mark.verification
 def test_rc_energy_balance_with_plastic_and_fracture_dissipation():
-    # issue 5: KE + SE + D = W within 2 % (D: steel and composite plasticity, concrete cracking, sliding)
+    # KE + SE + D = W within 2 % (D: steel and composite plasticity, concrete cracking, sliding)
     res = t4()
     assert res.summary["energy"]["max_rel_error"] < 0.02
     assert res.columns["dissipated"][-1] > 0

@@ -1,9 +1,9 @@
-"""The series (modal) solution of the simply supported beam (paper eq. 10, SPEC §6)."""
+"""The series (modal) solution of the simply supported beam (paper eq. 10)."""
 import numpy as np
 import pytest
 
 from reference_fem.series import Beam, euler_bernoulli_modes, midspan_response, timoshenko_modes
-from conftest import T1_BEAM
+from conftest import T1_BEAM, T1_PULSE
 
 
 def static_sum(modes, P=1.0):
@@ -14,7 +14,9 @@ def test_static_limit_euler_bernoulli_equals_PL3_48EI():
     # the modal sum of 2P/(m L w_n^2) over odd n is P L^3 / 48 EI exactly (sum 1/n^4 = pi^4/96); tail < 1e-7
     m = euler_bernoulli_modes(T1_BEAM, tol=1e-9)
     assert static_sum(m, 1e6) == pytest.approx(T1_BEAM.static_midspan(1e6), rel=1e-6)
-    assert T1_BEAM.static_midspan(1e6) == pytest.approx(0.0512, rel=1e-12)     # issue: 51.20 mm
+    assert T1_BEAM.static_midspan(1e6) == pytest.approx(0.0512, rel=1e-12)     # stated: 51.20 mm
+    assert (T1_BEAM.L, T1_BEAM.h, T1_BEAM.b, T1_BEAM.E, T1_BEAM.nu, T1_BEAM.rho) == (3.2, 0.2, 0.1, 2e11, 0.3, 7850.0)
+    assert T1_PULSE == ([0.0, 2.5e-3, 5e-3], [0.0, 1e6, 0.0])
 
 
 def test_static_limit_timoshenko_adds_shear_deflection():
@@ -57,7 +59,7 @@ def test_timoshenko_tends_to_euler_bernoulli(slender):
 
 @pytest.mark.validation
 def test_t1_series_numbers_match_independent_computation(t1_series):
-    # issue 2 states independently computed T1 values (rho = 7850): EB peak 34.010 mm at 8.09 ms,
+    # independently computed T1 values, stated with the T1 definition (rho = 7850): EB peak 34.010 mm at 8.09 ms,
     # period 22.370 ms; Timoshenko peak 34.15 mm, period 22.51 ms; agreement to their printed digits
     pk, tp, T = t1_series["euler_bernoulli"]
     assert pk == pytest.approx(0.034010, abs=1e-6)

@@ -1,4 +1,4 @@
-"""Hard cases stay numerically stable (issue 8), each with a physical criterion."""
+"""Hard cases stay numerically stable, each with a physical criterion."""
 import numpy as np
 import pytest
 

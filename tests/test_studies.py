@@ -25,7 +25,7 @@ def reports(tmp_path_factory):
     root = tmp_path_factory.mktemp("reports")
     mp = pytest.MonkeyPatch()
     mp.setenv("STUDIES_REPORTS", str(root))
-    assert main(["run", *STUDIES, "--quick", "--quiet"]) == 0
+    assert main(["run", *STUDIES, "--quick", "--quiet", "--jobs", "2"]) == 0      # the README's first command
     yield root
     mp.undo()
 

@@ -1,4 +1,4 @@
-"""T1, the elastic steel beam (paper §3.1-3.2), against the series solution (SPEC §6)."""
+"""T1, the elastic steel beam (paper §3.1-3.2), against the series solution."""
 import functools
 
 import numpy as np
@@ -77,7 +77,7 @@ def test_corrected_variant_against_the_continuum(t1_series):
 @pytest.mark.validation
 @pytest.mark.parametrize("n, tol", [(800, 0.015), (200, 0.03)])
 def test_t1_peak_and_period_against_timoshenko(n, tol, t1_series):
-    # issue 2 targets: 1.5 % (800) and 3 % (200); the lattice error is O(D) from the support sitting
+    # targets: 1.5 % (800) and 3 % (200); the lattice error is O(D) from the support sitting
     # at the end particle's centre (span 3.2 m - D), well inside these bounds at both resolutions
     pk, tp, T = measured(t1(n))
     pk_ref, tp_ref, T_ref = t1_series["timoshenko"]

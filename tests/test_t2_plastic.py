@@ -29,15 +29,15 @@ def peak_and_residual(res):
 
 @pytest.fixture(scope="module")
 def fem_reference():
-    # Q2 40x5 plane stress, J2: converged for the peak (80x10 differs by 0.1 %, helper measurement in
-    # the issue-3 note) and cheap enough to run to 0.25 s for the residual displacement
+    # Q2 40x5 plane stress, J2: converged for the peak (80x10 differs by 0.1 %, measured when the test was
+    # written) and cheap enough to run to 0.25 s for the residual displacement
     return peak_and_residual(t2('solver.method="fem"', "bodies.beam.spacing=0.04", f"solver.t_end={LONG}"))
 
 
 @pytest.mark.validation
 @pytest.mark.slow
 def test_pm_800_beta1_against_fem_j2(fem_reference):
-    # issue 4: peak within 3 % and residual displacement (same definition) within 10 % of the FEM
+    # peak within 3 % and residual displacement (same definition) within 10 % of the FEM
     pk_ref, res_ref = fem_reference
     pk, res = peak_and_residual(t2(f"solver.t_end={LONG}"))
     print(f"PM 800 beta=1: peak {pk * 1e3:.2f} mm (FEM {pk_ref * 1e3:.2f}, {pk / pk_ref - 1:+.2%}); "
@@ -48,7 +48,7 @@ def test_pm_800_beta1_against_fem_j2(fem_reference):
 
 @pytest.mark.verification
 def test_plastic_energy_balance_and_monotone_dissipation():
-    # KE + SE + W_p = W_ext within 1 % (issue 4); plastic work never decreases
+    # KE + SE + W_p = W_ext within 1 %; plastic work never decreases
     res = t2()
     assert res.summary["energy"]["max_rel_error"] < 0.01
     d = res.columns["dissipated"]
@@ -58,7 +58,7 @@ def test_plastic_energy_balance_and_monotone_dissipation():
 @pytest.mark.verification
 def test_beta4_leaves_a_smaller_permanent_set():
     # the diagonal springs of beta = 4 yield later than the axial ones: an apparent hardening that
-    # shrinks the permanent set (issue 4 prototype: 2-4 times smaller); at least 1.5 times here
+    # shrinks the permanent set (a prototype gave 2-4 times smaller); at least 1.5 times here
     _, r1 = peak_and_residual(t2(f"solver.t_end={LONG}"))
     _, r4 = peak_and_residual(t2(f"solver.t_end={LONG}", "solver.beta=4"))
     print(f"residual beta=1 {r1 * 1e3:.2f} mm, beta=4 {r4 * 1e3:.2f} mm, ratio {r1 / r4:.2f}")

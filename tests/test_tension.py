@@ -36,7 +36,7 @@ def curve(res):
 @pytest.mark.validation
 @pytest.mark.parametrize("D", [0.0125, 0.005])
 def test_dem_peak_load_is_the_weakened_row_strength(D):
-    # the weakened springs reach 0.9 ft first; peak load = 0.9 ft x section = 1800 N (issue 4: within 3 %)
+    # the weakened springs reach 0.9 ft first; peak load = 0.9 ft x section = 1800 N (within 3 %)
     res = t3(D, 'solver.method="dem"')
     assert res.columns["middle_force"].max() == pytest.approx(FT * AREA, rel=0.03)
 
@@ -53,7 +53,7 @@ def test_dem_dissipated_energy_scales_with_particle_size():
 
 @pytest.mark.verification
 def test_pm_beta2_with_eq1_is_the_dem_on_the_square_lattice():
-    # SPEC §8 / issue 4: eq. 1 gives the diagonals zero weight at beta = 2, and with the boundary
+    # eq. 1 of the paper gives the diagonals zero weight at beta = 2, and with the boundary
     # treatment c = 2d/n0 = 1, so PM and DEM springs coincide and so do the runs
     a, b = t3(0.0125), t3(0.0125, 'solver.method="dem"')
     assert np.array_equal(a.columns["middle_force"], b.columns["middle_force"])
