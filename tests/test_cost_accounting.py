@@ -54,3 +54,16 @@ def test_equal_accuracy_ratios_per_pm_variant():
     assert r.loc[("as printed", 0.5), "cheapest_pm"] == "D = 20 mm"
     assert r.loc[("corrected", 0.5), "cheapest_fem"] == "quad2 h = 40 mm"
     assert r.loc[("corrected", 0.5), "fem_quad2_over_pm"] == pytest.approx(3.0 / 0.5)
+
+
+def test_equal_accuracy_picks_the_cheapest_run_of_each_method_within_each_tolerance():
+    import pandas as pd
+    from studies.accuracy_cost import equal_accuracy
+    df = pd.DataFrame({"method": ["PM", "PM corrected", "DEM", "FEM", "FEM"], "case": ["a", "b", "dem", "c", "d"],
+                       "error [%]": [2.0, 0.4, 0.01, 0.9, 0.1], "time [s]": [0.1, 0.5, 0.01, 0.3, 3.0]})
+    eq = equal_accuracy(df, (3.0, 1.0, 0.5, 0.2, 0.05)).set_index("tolerance [%]")
+    assert list(eq["PM case"]) == ["a", "b", "b", "none", "none"]          # the DEM is not a PM variant
+    assert list(eq["FEM case"]) == ["c", "c", "d", "d", "none"]
+    assert eq.loc[3.0, "FEM / PM time"] == pytest.approx(3.0) and eq.loc[0.5, "FEM / PM time"] == pytest.approx(6.0)
+    assert list(eq["reached by"]) == ["both", "both", "both", "FEM only", "neither"]
+    assert list(eq["PM >= 5x faster"]) == [False, False, True, "-", "-"]
