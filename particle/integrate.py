@@ -94,7 +94,7 @@ class Stepper:
         """Advance from t_n to t_(n+1); return the state at t_n if `record`."""
         m, F, t = self.model, self.F, self.n * self.dt
         F.fill(0.0)
-        strain, dissipated = m.internal_forces(self.U, F)
+        strain, dissipated = m.internal_forces(self.U, F, dt=self.dt)
         for k, h in enumerate(m.loads.history):
             self.factors[k] = h(t)
         self.external += kernels.external_forces(F.reshape(-1), self.U.reshape(-1), self.load_dofs, self.base,

@@ -1,7 +1,7 @@
 """Compiled bond kernels: strains, spring law, weighted forces and moments, scatter (eq. 3).
 
 One kernel call processes one group of bonds that share a spring law; the law is chosen by its
-code at compile time, so a scene compiles and runs only the laws it uses. Per bond b (i -> image of j):
+name at compile time, so a scene compiles and runs only the laws it uses. Per bond b (i -> image of j):
 
     du = s * U[j] - U[i],   e = (ex, ey), t = (-ey, ex)
     eps = (du . e) / r0,    gam = (du . t) / r0 - (theta_i + s_r theta_j) / 2        (small)
@@ -15,14 +15,13 @@ bond axes (n, m), the exact derivative of the same spring energy.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-from pathlib import Path
 
 import numba as nb
 import numpy as np
 
-from . import materials, perturb
+from . import perturb
+from .laws import get as get_law, law_energy, law_stress
 
 
 CHUNKS = 8      # fixed chunking of every bond group (see `chunk_layout`): the bond order, and so the
@@ -50,21 +49,16 @@ def chunk_layout(i: np.ndarray, j: np.ndarray, n_particles: int, chunks: int = C
     return perm, starts, (starts[1:] - n_cross).astype(np.uint64), coff
 
 
-# On-disk cache: numba keys a closure's cache entry on the values of its cells, so the kernels hold
-# only plain values (flags, and this stamp of the spring laws' source, which numba's own
-# check of this file's time stamp would not see change).
-_LAW_STAMP = hashlib.sha1(Path(materials.__file__).read_bytes()).hexdigest()
-
-
-def bond_kernel(law_code: int, corotational: bool = False, parallel: bool = False, store: bool = True):
-    """The compiled kernel of `_bond_kernel` with the moment arm of the model (r0/2, or the one the
-    test hook `perturb` sets)."""
-    return _bond_kernel(law_code, corotational, parallel, store, perturb.factor("moment_arm"))
+def bond_kernel(law: str, corotational: bool = False, parallel: bool = False, store: bool = True):
+    """The compiled kernel of `_bond_kernel` for the registered spring law named `law` (`Law.code`;
+    `laws.UnknownLaw` before anything compiles if none is), with the moment arm of the model (r0/2, or
+    the one the test hook `perturb` sets)."""
+    return _bond_kernel(get_law(law).name, corotational, parallel, store, perturb.factor("moment_arm"))
 
 
 @functools.lru_cache(maxsize=None)
-def _bond_kernel(law_code: int, corotational: bool, parallel: bool, store: bool, arm_factor: float):
-    """The compiled kernel of one spring law (`materials.Law.code`):
+def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_factor: float):
+    """The compiled kernel of one spring law (named in `particle.laws`):
 
     run(n, n0, U, V, F, inv_inertia, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
         external, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
@@ -76,16 +70,19 @@ def _bond_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
     check of `Integrate`; bad = 1 (non-finite energy) or 2 (energy growth) stops after that step.
 
     Law, kinematics, threading and `store` (write sn, tau) are bound at compile time (unused branches
-    removed). Serial: one pass over the bonds in order. Threaded: the chunks of `chunk_layout` in
+    removed): the law by its name, a compile-time string that `laws.law_stress` / `laws.law_energy`
+    resolve to its compiled functions. On-disk cache: numba keys a closure's cache entry on the values
+    of its cells, so the kernel holds only plain values (flags, the law's name, and the stamp of the
+    law's source, which numba's own check of this file's time stamp would not see change).
+    Serial: one pass over the bonds in order. Threaded: the chunks of `chunk_layout` in
     parallel; a thread writes the forces on the particles its chunk owns straight into F and the
     j-forces of its cross bonds into C, scattered into F afterwards (no races, no per-bond test)."""
-    elastic, plastic = law_code == materials.ELASTIC, law_code == materials.PLASTIC   # flags: pruned
-    expo = law_code == materials.CONCRETE_EXP
+    name = str(law)
     corot = bool(corotational)
     threaded = bool(parallel)
     keep = bool(store)
     half = float(arm_factor)          # moment arm / r0: 1/2 (energy-consistent)
-    stamp = _LAW_STAMP
+    stamp = get_law(law).stamp
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
     def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
@@ -122,15 +119,8 @@ def _bond_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
                             gam = (duy * exb - dux * eyb) * inv_r - rot
                             nx, ny, arm = exb, eyb, 1.0
                         p = pid[b]
-                        if elastic:                       # compile-time choice: one law compiled
-                            s_n, s_t = materials.elastic_stress(b, p, eps, gam, par, st)
-                            e_s, e_d = materials.elastic_energy(b, p, eps, gam, s_n, s_t, par, st)
-                        elif plastic:
-                            s_n, s_t = materials.plastic_stress(b, p, eps, gam, par, st)
-                            e_s, e_d = materials.plastic_energy(b, p, eps, gam, s_n, s_t, par, st)
-                        else:
-                            s_n, s_t = materials.concrete_stress(b, p, eps, gam, par, st, expo)
-                            e_s, e_d = materials.concrete_energy(b, p, eps, gam, s_n, s_t, par, st, expo)
+                        s_n, s_t = law_stress(name, b, p, eps, gam, par, st, dt)     # one law compiled
+                        e_s, e_d = law_energy(name, b, p, eps, gam, s_n, s_t, par, st)
                         if keep:
                             sn[b] = s_n
                             tau[b] = s_t

@@ -110,12 +110,14 @@ class Model:
         return 3 * self.particles.n
 
     def internal_forces(self, U: np.ndarray, F: np.ndarray, groups: list[BondGroup] | None = None,
-                        corotational: bool | None = None, store: bool = True) -> tuple[float, float]:
+                        corotational: bool | None = None, store: bool = True, dt: float = 0.0
+                        ) -> tuple[float, float]:
         """Add the spring forces and moments at U (N, 3) into F (N, 3), update the spring state, and
-        return the stored (strain) and dissipated energy [J]; `store` keeps the bond stresses."""
+        return the stored (strain) and dissipated energy [J]; `store` keeps the bond stresses; dt [s] is
+        the time step the call advances (rate-dependent laws; 0 = a force call outside a time step)."""
         corot = self.corotational if corotational is None else corotational
         stored = dissipated = 0.0
-        idle = _idle_step_args(F)
+        idle = _idle_step_args(F, dt)
         for g in self.groups if groups is None else groups:
             run = kernels.bond_kernel(g.law.code, corot, self.threaded(g), store)
             out = run(0, 0, U, *idle, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
@@ -148,10 +150,11 @@ class Model:
                         sn=np.zeros(g.n), tau=np.zeros(g.n), cross=np.zeros_like(g.cross)) for g in self.groups]
 
 
-def _idle_step_args(F: np.ndarray) -> tuple:
-    """The time-step arguments of a kernel call with n = 0 (a force call only; they go unused)."""
+def _idle_step_args(F: np.ndarray, dt: float) -> tuple:
+    """The time-step arguments of a kernel call with n = 0 (a force call only; they go unused but for
+    dt, which rate-dependent laws read)."""
     empty, index = np.zeros(0), np.zeros(0, np.int64)
-    return F, F, F, F, 0.0, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0
+    return F, F, F, F, dt, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0
 
 
 def build_model(scene: Scene) -> Model:

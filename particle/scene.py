@@ -38,12 +38,16 @@ DERIVED = "derived"
 # Material models and their parameters: name -> default (None = required; DERIVED = computed).
 MATERIAL_MODELS: dict[str, dict[str, Any]] = {
     "elastic": {},
-    "elastoplastic": {"yield_stress": None, "shear_yield_stress": 0.0},
+    "elastoplastic": {"yield_stress": None, "shear_yield_stress": 0.0, "hardening_modulus": 0.0},
     "concrete": {"compressive_strength": None, "tensile_strength": None, "softening_modulus": DERIVED,
                  "fracture_energy": DERIVED, "cohesion": DERIVED, "friction_angle": DERIVED,
                  "residual_cohesion": DERIVED, "cohesion_fades": DERIVED, "crack_band_length": 0.0},
 }
 MATERIAL_CHOICES = {"concrete": ("softening",)}          # string-valued keys, stored as Material fields
+MATERIAL_TABLES = {"elastoplastic": ("rate",)}            # table-valued keys, flattened into params
+# rate dependence of the yield stress: kind -> parameters (name, default, unit, lower bound (open)).
+# Cowper-Symonds sigma_y,dyn = sigma_y (1 + (rate / D)^(1/q)); defaults: mild steel (Jones, Structural Impact).
+RATE_KINDS = {"cowper_symonds": (("D", 40.4, "1/s", 0.0), ("q", 5.0, "-", 0.0))}
 COMPOSITE_KEYS = ("model", "concrete", "steel", "bar_area", "E", "nu", "density", "tensile_yield",
                   "compressive_yield", "shear_yield_stress")
 
@@ -375,7 +379,8 @@ def _material(name: str, d: dict) -> Material:
     if model == "composite":
         return Material(name, model, 1.0, 0.0, 1.0, {})          # resolved by _composite once bodies are known
     extra = MATERIAL_MODELS[model]
-    S.keys(d, ("model", "E", "nu", "density", *extra, *MATERIAL_CHOICES.get(model, ())), p)
+    S.keys(d, ("model", "E", "nu", "density", *extra, *MATERIAL_CHOICES.get(model, ()),
+               *MATERIAL_TABLES.get(model, ())), p)
     E = S.number(d, "E", p, lo=0.0, lo_open=True)
     nu = S.number(d, "nu", p, 0.0, lo=0.0, hi=0.499)
     rho = S.number(d, "density", p, lo=0.0, lo_open=True)
@@ -386,6 +391,8 @@ def _material(name: str, d: dict) -> Material:
         elif default is not DERIVED:
             params[k] = S.number(d, k, p, default, lo=0.0)
     softening = "linear"
+    if model == "elastoplastic":
+        params["rate_D"], params["rate_q"] = _rate(d, p)
     if model == "concrete":
         params["fracture_energy"] = S.number(d, "fracture_energy", p, 0.0, lo=0.0)
         if ("softening_modulus" in d) == (params["fracture_energy"] > 0.0):
@@ -414,6 +421,18 @@ def _material(name: str, d: dict) -> Material:
     return Material(name, model, E, nu, rho, params, softening)
 
 
+def _rate(d: dict, p: str) -> tuple[float, float]:
+    """(D [1/s], q [-]) of the material's `rate` table, or (0.0, 0.0): no rate dependence."""
+    if "rate" not in d:
+        return 0.0, 0.0
+    r = S.table(d["rate"], f"{p}.rate")
+    kind = S.choice(r, "kind", f"{p}.rate", tuple(RATE_KINDS))
+    fields = RATE_KINDS[kind]
+    S.keys(r, ("kind", *(f[0] for f in fields)), f"{p}.rate")
+    D, q = (S.number(r, key, f"{p}.rate", default, lo=lo, lo_open=True) for key, default, _, lo in fields)
+    return D, q
+
+
 def _composite(name: str, d: dict, materials: dict[str, Material], bodies: dict[str, Body]) -> Material:
     """Steel-concrete composite particles (paper eq. 11-12): area-weighted density, moduli and yield
     stresses over the cross-section (depth x width) of the body that holds the bars, of which
@@ -425,6 +444,11 @@ def _composite(name: str, d: dict, materials: dict[str, Material], bodies: dict[
         if n not in materials or materials[n].model != model:
             raise SceneError(f"{p}.{key}", n, f"must name a material with model = '{model}'")
     con, st = materials[c_name], materials[s_name]
+    for key, off in (("hardening_modulus", st.params["hardening_modulus"]), ("rate", st.params["rate_q"])):
+        if off:
+            raise SceneError(f"materials.{s_name}.{key}", off,
+                             f"is not used by the composite material '{name}' (eq. 11-12 smear a perfectly "
+                             "plastic steel); allowed: not given")
     users = [b for b in bodies.values() if b.material == name]
     if len({b.size[1] for b in users}) > 1:
         raise SceneError(f"{p}.bar_area", d.get("bar_area"), "the bodies of one composite material must be equally deep")

@@ -4,6 +4,7 @@ computation (`SceneError(field, value, "is not implemented by the FEM reference 
 | scene field | FEM |
 |---|---|
 | materials: elastic; elastoplastic (yield_stress; shear_yield_stress 0 or yield_stress/sqrt 3: von Mises) | honoured |
+| materials.elastoplastic: hardening_modulus, rate (Cowper-Symonds) | honoured: linear isotropic hardening, viscoplastic overstress on the equivalent plastic strain rate (`plasticity.j2_hardening`) |
 | materials: concrete (E, nu, density, tensile_strength, fracture_energy or softening_modulus, softening, crack_band_length) | honoured: crack-band damage (`damage.py`) |
 | materials.concrete.compressive_strength | a limit: compression stays elastic; a run that reaches it stops, naming the field |
 | materials.concrete: cohesion, friction_angle, residual_cohesion, cohesion_fades given explicitly | refused (Rankine tension cracking only) |

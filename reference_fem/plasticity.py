@@ -3,7 +3,8 @@
 2D = plane stress, components (xx, yy, xy); 3D components (xx, yy, zz, xy, yz, xz).
 von Mises elastic-perfectly plastic, backward Euler: radial return in 3D, closest-point
 projection in plane stress (Simo & Hughes, Computational Inelasticity, §3.4), vectorised over
-points. Every function is pure: it returns the new state and never mutates its inputs.
+points; `j2_hardening` adds linear isotropic hardening and Cowper-Symonds viscoplastic overstress.
+Every function is pure: it returns the new state and never mutates its inputs.
 """
 from __future__ import annotations
 
@@ -100,3 +101,100 @@ def _plane_stress(eps, eps_p, E, nu, sy, tol=1e-14, max_iter=60):
     eps_p[yld] += x[:, None] * (s @ P)                  # engineering shear through P's factor 6/3
     dgam[yld] = x * (2.0 / 3.0) * sy                    # equivalent plastic strain increment
     return sig, eps_p, dgam
+
+
+def flow_stress(sy: float, H: float, ebar: np.ndarray, de: np.ndarray, D: float, inv_q: float, dt: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(flow stress, its derivative in de) after an equivalent plastic strain increment de >= 0:
+    sigma_f = (sy + H (ebar + de)) R,  R = 1 + (de / (dt D))^(1/q)  (R = 1 if inv_q = 0 or dt = 0)."""
+    base = sy + H * (ebar + de)
+    if inv_q <= 0.0 or dt <= 0.0:
+        return base, np.full_like(base, H)
+    x = np.maximum(de, 0.0) / (dt * D)
+    R = 1.0 + x ** inv_q
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dR = np.where(x > 0.0, inv_q * x ** (inv_q - 1.0) / (dt * D), np.inf)
+    return base * R, H * R + base * dR
+
+
+def _bracketed_newton(g, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-13, max_iter: int = 200) -> np.ndarray:
+    """Root of g (decreasing, g(lo) >= 0 >= g(hi)) per point: Newton from hi, a bisection step
+    whenever Newton leaves the bracket. g(x) returns (value, derivative, scale of the value)."""
+    x = hi.copy()
+    for _ in range(max_iter):
+        r, dr, scale = g(x)
+        if np.all(np.abs(r) <= rtol * scale):
+            break
+        lo = np.where(r > 0.0, x, lo)
+        hi = np.where(r < 0.0, x, hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = x - r / dr
+        bad = ~np.isfinite(xn) | (xn <= lo) | (xn >= hi)
+        x = np.where(np.abs(r) <= rtol * scale, x, np.where(bad, 0.5 * (lo + hi), xn))
+    return x
+
+
+def j2_hardening(eps: np.ndarray, eps_p: np.ndarray, ebar: np.ndarray, E: float, nu: float, sigma_y: float,
+                 H: float, D: float, inv_q: float, dt: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(stress, new plastic strain, equivalent plastic strain increment de, flow stress) with linear
+    isotropic hardening and Cowper-Symonds overstress: the return map (backward Euler) solves
+    q = (sigma_y + H (ebar + de)) (1 + (de / (dt D))^(1/q)) for de, q the von Mises stress after it.
+    The step's plastic work per unit volume is flow stress * de."""
+    ncomp = eps.shape[1]
+    G = E / (2.0 * (1.0 + nu))
+    sig = (eps - eps_p) @ elastic_matrix(E, nu, 3 if ncomp == 6 else 2)
+    de = np.zeros(len(sig))
+    flow = np.full(len(sig), sigma_y) + H * ebar
+    q_tr = von_mises(sig)
+    yld = q_tr > flow * (1.0 + 1e-14)
+    if not yld.any():
+        return sig, eps_p, de, flow
+    eb, qt = ebar[yld], q_tr[yld]
+    eps_p = eps_p.copy()
+    if ncomp == 6:
+        def g(d):
+            f, df = flow_stress(sigma_y, H, eb, d, D, inv_q, dt)
+            return qt - 3.0 * G * d - f, -3.0 * G - df, qt
+        d = _bracketed_newton(g, np.zeros(len(qt)), (qt - sigma_y - H * eb) / (3.0 * G))
+        s = sig[yld].copy()
+        p = s[:, :3].mean(axis=1, keepdims=True)
+        s[:, :3] -= p
+        n = 1.5 * s / qt[:, None]
+        n[:, 3:] *= 2.0
+        eps_p[yld] += d[:, None] * n
+        s *= (1.0 - 3.0 * G * d / qt)[:, None]
+        s[:, :3] += p
+        sig[yld] = s
+    else:
+        a1 = (sig[yld, 0] + sig[yld, 1]) / np.sqrt(2.0)
+        a2 = (sig[yld, 1] - sig[yld, 0]) / np.sqrt(2.0)
+        a3 = sig[yld, 2]
+        A, Bq = a1 ** 2 / 3.0, a2 ** 2 + 2.0 * a3 ** 2
+        al, be = E / (3.0 * (1.0 - nu)), 2.0 * G
+
+        def q_of(x):
+            ca, cb = 1.0 + al * x, 1.0 + be * x
+            xi = A / ca ** 2 + Bq / cb ** 2
+            q = np.sqrt(1.5 * xi)
+            dq = 1.5 * -2.0 * (al * A / ca ** 3 + be * Bq / cb ** 3) / (2.0 * q)
+            return q, dq
+
+        def g(x):
+            q, dq = q_of(x)
+            d = (2.0 / 3.0) * x * q
+            f, df = flow_stress(sigma_y, H, eb, d, D, inv_q, dt)
+            return q - f, dq - df * (2.0 / 3.0) * (q + x * dq), qt
+        hi = _bracketed_newton(lambda x: (lambda q, dq: (q - sigma_y - H * eb, dq, qt))(*q_of(x)),
+                               np.zeros(len(qt)), np.full(len(qt), 1.0 / min(al, be)) * qt / (sigma_y + H * eb))
+        x = _bracketed_newton(g, np.zeros(len(qt)), hi)
+        ca, cb = 1.0 + al * x, 1.0 + be * x
+        b1, b2, b3 = a1 / ca, a2 / cb, a3 / cb
+        s = np.column_stack([(b1 - b2) / np.sqrt(2.0), (b1 + b2) / np.sqrt(2.0), b3])
+        sig[yld] = s
+        P = np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, 0.0], [0.0, 0.0, 6.0]]) / 3.0
+        eps_p[yld] += x[:, None] * (s @ P)
+        d = (2.0 / 3.0) * x * q_of(x)[0]
+    de[yld] = d
+    flow[yld] = flow_stress(sigma_y, H, eb, d, D, inv_q, dt)[0]
+    return sig, eps_p, de, flow

@@ -29,7 +29,7 @@ from particle.scene import Material, Scene, SceneError
 from . import boundary, capabilities, damage, notches, operators
 from .frames import frame_data, subcells
 from .mesh import FemMesh, build_mesh
-from .plasticity import NCOMP, elastic_matrix, j2_update
+from .plasticity import NCOMP, elastic_matrix, j2_hardening, j2_update
 from .probes import State, build_probes
 
 MAX_SAFETY = 0.9
@@ -155,7 +155,9 @@ class PlasticState:
 
 
 def stress_update(model: Model, eps: np.ndarray, sigma: np.ndarray, st: PlasticState | None) -> float:
-    """Fill sigma from eps (and advance the material state); returns the step's dissipation [J]."""
+    """Fill sigma from eps (and advance the material state over the step model.dt); returns the step's
+    dissipation [J]. Elasto-plastic: von Mises J2, perfectly plastic, or with linear isotropic hardening
+    and Cowper-Symonds overstress (`plasticity.j2_hardening`) when the material sets them."""
     diss = 0.0
     for k, g in enumerate(model.groups):
         if g.kind == "elastic":
@@ -169,10 +171,17 @@ def stress_update(model: Model, eps: np.ndarray, sigma: np.ndarray, st: PlasticS
             st.eps_prev[g.qps] = eps[g.qps]
             diss += dd
             continue
-        s, ep, de = j2_update(eps[g.qps], st.eps_p[g.qps], mat.E, mat.nu, mat.params["yield_stress"])
+        par = mat.params
+        if par.get("hardening_modulus", 0.0) > 0.0 or par.get("rate_q", 0.0) > 0.0:
+            s, ep, de, flow = j2_hardening(eps[g.qps], st.eps_p[g.qps], st.ebar[g.qps], mat.E, mat.nu,
+                                           par["yield_stress"], par["hardening_modulus"], par["rate_D"] or 1.0,
+                                           1.0 / par["rate_q"] if par["rate_q"] > 0.0 else 0.0, model.dt)
+            diss += float(model.w[g.qps] @ (flow * de))
+        else:
+            s, ep, de = j2_update(eps[g.qps], st.eps_p[g.qps], mat.E, mat.nu, par["yield_stress"])
+            diss += par["yield_stress"] * float(model.w[g.qps] @ de)
         sigma[g.qps], st.eps_p[g.qps] = s, ep
         st.ebar[g.qps] += de
-        diss += mat.params["yield_stress"] * float(model.w[g.qps] @ de)
     return diss
 
 

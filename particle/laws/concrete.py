@@ -1,0 +1,136 @@
+"""Concrete springs (paper Fig. 28): compression elastic-perfectly plastic, tension softening
+(linear, or exponential: the law `concrete_exponential`), Mohr-Coulomb shear.
+
+Row (E, G_eff, ft, fc, Es, c, tan phi, c_residual, fades); state in `STATE`.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ..scene import Material
+from . import Law, register
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _envelope(k, E, ft, Es, expo):
+    """Tensile envelope of the normal concrete spring at the largest strain k: linear to ft at
+    et = ft/E, then softening with initial slope Es, d = k - et:
+    linear (expo False)  sigma = ft - Es d down to zero at d = ft/Es, work 1/2 ft (et + ft/Es) in all;
+    exponential (expo True)  sigma = ft exp(-Es d / ft), work 1/2 ft et + ft^2/Es in all.
+    Returns (stress, work under the envelope up to k)."""
+    et = ft / E
+    if k <= et:
+        return E * k, 0.5 * E * k * k
+    d = k - et
+    if expo:
+        x = math.exp(-Es * d / ft)
+        return ft * x, 0.5 * ft * et + ft * ft / Es * (1.0 - x)
+    eu = et + ft / Es
+    if k >= eu:
+        return 0.0, 0.5 * ft * eu
+    return ft - Es * d, 0.5 * ft * et + ft * d - 0.5 * Es * d * d
+
+
+@nb.njit(cache=True, error_model="numpy")
+def concrete_stress(b, p, eps, gam, par, st, expo):
+    """Concrete springs (paper Fig. 28). par = (E, G, ft, fc, Es, c, tan phi, c_residual, fades).
+
+    Normal: elastic-perfectly plastic in compression (fc, strain state st0); in tension linear to ft,
+    then softening (initial slope Es; linear to zero, or exponential if `expo`, see `_envelope`), unloading secant to the origin (damage: st1 = largest
+    tensile strain); a fully opened spring carries no tension but closes again in compression.
+    Shear: Mohr-Coulomb  |tau| <= max(c - sigma tan phi, 0), perfectly plastic (st2 = plastic shear);
+    after the first failure (st3 = 1) the cohesion drops to c_residual, and past the tensile peak it
+    fades with the softening envelope (c sigma_env / ft; kept if fades = 0), so an open crack transmits only friction. st4 = plastic work density,
+    st5 = last shear stress. As the limit moves with sigma, the shear dissipation is booked as the work
+    in minus the change of stored energy, (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit).
+    """
+    E, G = par[p, 0], par[p, 1]
+    ee = eps - st[b, 0]
+    if ee >= 0.0:
+        if ee > st[b, 1]:
+            st[b, 1] = ee
+        k = st[b, 1]
+        env, _ = _envelope(k, E, par[p, 2], par[p, 4], expo)
+        s = env / k * ee if k > 0.0 else 0.0
+    else:
+        s = E * ee
+        if s < -par[p, 3]:
+            dp = (s + par[p, 3]) / E
+            st[b, 0] += dp
+            st[b, 4] -= par[p, 3] * dp
+            s = -par[p, 3]
+    c = par[p, 7] if st[b, 3] > 0.0 else par[p, 5]
+    k = st[b, 1]
+    if par[p, 2] <= 0.0:                        # no tensile strength (a cut weakened to 0): no cohesion
+        c = 0.0
+    elif par[p, 8] > 0.0 and k > par[p, 2] / E:  # cohesion fades with the tensile softening
+        c *= _envelope(k, E, par[p, 2], par[p, 4], expo)[0] / par[p, 2]
+    lim = c - s * par[p, 6]
+    if lim < 0.0:
+        lim = 0.0
+    t = G * (gam - st[b, 2])
+    if t > lim or t < -lim:
+        sign = 1.0 if t > 0.0 else -1.0
+        st[b, 2] += (t - sign * lim) / G
+        st[b, 4] += 0.5 * (st[b, 5] + sign * lim) * (t - sign * lim) / G
+        st[b, 3] = 1.0
+        t = sign * lim
+    st[b, 5] = t
+    return s, t
+
+
+@nb.njit(cache=True, error_model="numpy")
+def concrete_energy(b, p, eps, gam, sn, tau, par, st, expo):
+    """Stored: 1/2 sn^2 / E_secant (tension) or / E, plus 1/2 tau^2 / G. Dissipated: plastic work plus
+    the tensile work released, W_envelope(k) - 1/2 sigma_env(k) k."""
+    E = par[p, 0]
+    env, work = _envelope(st[b, 1], E, par[p, 2], par[p, 4], expo)
+    if sn > 0.0:
+        stored = 0.5 * sn * sn * st[b, 1] / env if env > 0.0 else 0.0
+    else:
+        stored = 0.5 * sn * sn / E
+    if par[p, 1] > 0.0:
+        stored += 0.5 * tau * tau / par[p, 1]
+    return stored, st[b, 4] + work - 0.5 * env * st[b, 1]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def linear_stress(b, p, eps, gam, par, st, dt):
+    return concrete_stress(b, p, eps, gam, par, st, False)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def linear_energy(b, p, eps, gam, sn, tau, par, st):
+    return concrete_energy(b, p, eps, gam, sn, tau, par, st, False)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def exponential_stress(b, p, eps, gam, par, st, dt):
+    return concrete_stress(b, p, eps, gam, par, st, True)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def exponential_energy(b, p, eps, gam, sn, tau, par, st):
+    return concrete_energy(b, p, eps, gam, sn, tau, par, st, True)
+
+
+def _params(m: Material, shear_factor: float) -> list[float]:
+    p = m.params
+    return [m.E, shear_factor * m.G, p["tensile_strength"], p["compressive_strength"], p["softening_modulus"],
+            p["cohesion"], np.tan(np.radians(p["friction_angle"])), p["residual_cohesion"],
+            float(p["cohesion_fades"])]
+
+
+STATE = ("compressive_plastic_strain", "max_tensile_strain", "plastic_shear", "shear_failed",
+         "plastic_work", "shear_stress")
+PARAMETERS = (("E", "Pa"), ("nu", "-"), ("tensile_strength", "Pa"), ("compressive_strength", "Pa"),
+              ("softening_modulus", "Pa"), ("cohesion", "Pa"), ("friction_angle", "deg"),
+              ("residual_cohesion", "Pa"), ("cohesion_fades", "-"))
+register(Law("concrete", PARAMETERS, _params, linear_stress, linear_energy,
+             lambda m: m.model == "concrete" and m.softening == "linear", STATE, (2, 3, 5, 7), 4, module=__name__))
+register(Law("concrete_exponential", PARAMETERS, _params, exponential_stress, exponential_energy,
+             lambda m: m.model == "concrete" and m.softening == "exponential", STATE, (2, 3, 5, 7), 4,
+             module=__name__))
