@@ -117,9 +117,17 @@ def flow_stress(sy: float, H: float, ebar: np.ndarray, de: np.ndarray, D: float,
     return base * R, H * R + base * dR
 
 
-def _bracketed_newton(g, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-13, max_iter: int = 200) -> np.ndarray:
-    """Root of g (decreasing, g(lo) >= 0 >= g(hi)) per point: Newton from hi, a bisection step
-    whenever Newton leaves the bracket. g(x) returns (value, derivative, scale of the value)."""
+def _bracketed_newton(g, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-12, max_iter: int = 200,
+                      power: float = 1.0) -> np.ndarray:
+    """Root x of g (decreasing, g(lo) >= 0 >= g(hi)) per point: Newton from hi in w = x^(1/power), a
+    bisection step whenever Newton leaves the bracket. g(x) returns (value, dg/dx, scale of the value).
+    power = q removes the infinite slope of the Cowper-Symonds term (x/c)^(1/q) at x = 0."""
+    if power != 1.0:
+        def gw(w):
+            x = w ** power
+            r, dr, scale = g(x)
+            return r, dr * power * w ** (power - 1.0), scale
+        return _bracketed_newton(gw, lo ** (1.0 / power), hi ** (1.0 / power), rtol, max_iter) ** power
     x = hi.copy()
     for _ in range(max_iter):
         r, dr, scale = g(x)
@@ -152,11 +160,12 @@ def j2_hardening(eps: np.ndarray, eps_p: np.ndarray, ebar: np.ndarray, E: float,
         return sig, eps_p, de, flow
     eb, qt = ebar[yld], q_tr[yld]
     eps_p = eps_p.copy()
+    power = 1.0 / inv_q if inv_q > 0.0 and dt > 0.0 else 1.0
     if ncomp == 6:
         def g(d):
             f, df = flow_stress(sigma_y, H, eb, d, D, inv_q, dt)
             return qt - 3.0 * G * d - f, -3.0 * G - df, qt
-        d = _bracketed_newton(g, np.zeros(len(qt)), (qt - sigma_y - H * eb) / (3.0 * G))
+        d = _bracketed_newton(g, np.zeros(len(qt)), (qt - sigma_y - H * eb) / (3.0 * G), power=power)
         s = sig[yld].copy()
         p = s[:, :3].mean(axis=1, keepdims=True)
         s[:, :3] -= p
@@ -185,9 +194,8 @@ def j2_hardening(eps: np.ndarray, eps_p: np.ndarray, ebar: np.ndarray, E: float,
             d = (2.0 / 3.0) * x * q
             f, df = flow_stress(sigma_y, H, eb, d, D, inv_q, dt)
             return q - f, dq - df * (2.0 / 3.0) * (q + x * dq), qt
-        hi = _bracketed_newton(lambda x: (lambda q, dq: (q - sigma_y - H * eb, dq, qt))(*q_of(x)),
-                               np.zeros(len(qt)), np.full(len(qt), 1.0 / min(al, be)) * qt / (sigma_y + H * eb))
-        x = _bracketed_newton(g, np.zeros(len(qt)), hi)
+        hi = (qt / (sigma_y + H * eb) - 1.0) / min(al, be)     # q(x) <= qt / (1 + min(al, be) x): g(hi) <= 0
+        x = _bracketed_newton(g, np.zeros(len(qt)), hi, power=power)
         ca, cb = 1.0 + al * x, 1.0 + be * x
         b1, b2, b3 = a1 / ca, a2 / cb, a3 / cb
         s = np.column_stack([(b1 - b2) / np.sqrt(2.0), (b1 + b2) / np.sqrt(2.0), b3])

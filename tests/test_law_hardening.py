@@ -73,7 +73,7 @@ def fem_bar(h, d, q, rate, dt, n):
         a, b = eyy, eyy - 1e-6
         fa, fb = syy(a), syy(b)
         for _ in range(60):
-            if fb == fa or abs(fb) <= 1e-6:
+            if fb == fa or abs(fb) <= 1e-10 * SY:
                 break
             a, b, fa = b, b - fb * (b - a) / (fb - fa), fb
             fb = syy(b)
@@ -87,10 +87,10 @@ def fem_bar(h, d, q, rate, dt, n):
 
 @pytest.mark.validation
 def test_fem_j2_hardening_bar_matches_the_closed_form_and_without_hardening_does_not():
-    x, s = fem_bar(H, D, 0.0, RATE, 2e-6, 200)
+    x, s = fem_bar(H, D, 0.0, RATE, 4e-6, 50)
     ref = closed_form(x, E, SY, H, 1.0)
     assert np.max(np.abs(s - ref)) / SY < 1e-8
-    _, wrong = fem_bar(0.0, D, 0.0, RATE, 2e-6, 200)
+    _, wrong = fem_bar(0.0, D, 0.0, RATE, 4e-6, 50)
     assert np.max(np.abs(wrong - ref)) / SY > 1e-3
 
 
@@ -101,7 +101,7 @@ def test_fem_j2_cowper_symonds_bar_reaches_the_closed_form_overstress_and_a_wron
     steady = SY * (1.0 + (RATE / D) ** (1.0 / Q))
     errors = {}
     for name, d, q in (("right", D, Q), ("q wrong", D, 4.0), ("D wrong", 2 * D, Q)):
-        x, s = fem_bar(0.0, d, q, RATE, 2e-6, 200)
+        x, s = fem_bar(0.0, d, q, RATE, 4e-6, 50)
         errors[name] = abs(s[-1] - steady) / steady
     assert x[-1] > 5 * SY * 1.3 / E and errors["right"] < 1e-8
     assert errors["q wrong"] > 1e-3 and errors["D wrong"] > 1e-3

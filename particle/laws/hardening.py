@@ -7,8 +7,11 @@ sy/sqrt 3), with kappa the accumulated plastic strain of that spring:
 
     yield(kappa, rate) = (y0 + H kappa) R,   R = 1 + (rate / D)^(1/q)   (R = 1 without `rate`)
     trial s* = K (x - x_p);  if |s*| > yield:  dl = (|s*| - yield) / (K + H R),
-    x_p += sign(s*) dl,  kappa += dl,  s = sign(s*) (yield + H R dl),  work += (yield + H R dl / 2) dl
+    x_p += sign(s*) dl,  kappa += dl,  s = sign(s*) (yield + H R dl)
 
+The dissipated work of the step is 1/2 (s_old + s) (x_p - x_p,old), the work in along the step by the
+trapezoidal rule minus the change of the stored 1/2 s^2 / K: exact for hardening at a fixed rate, and it
+keeps the energy balance closed when the rate, and with it the yield stress, changes between steps.
 The rate is the spring's own strain rate over the last step, |x_n - x_(n-1)| / dt (shear: the von
 Mises equivalent |gam_n - gam_(n-1)| / (sqrt 3 dt)), explicit (known before the return); a force call
 outside a time step (dt = 0) uses R = 1 and leaves the last strain. The shear spring hardens with
@@ -38,14 +41,14 @@ def rate_factor(x_prev, x, scale, D, inv_q, dt):
 
 @nb.njit(cache=True, error_model="numpy")
 def hardening_return(trial, K, y0, H, R, kappa):
-    """(stress, plastic increment dl >= 0, plastic work density of the step) of one spring."""
+    """(stress, plastic increment dl >= 0) of one spring."""
     y = (y0 + H * kappa) * R
     a = abs(trial)
     if a <= y:
-        return trial, 0.0, 0.0
+        return trial, 0.0
     dl = (a - y) / (K + H * R)
     s = y + H * R * dl
-    return (s if trial > 0.0 else -s), dl, (y + 0.5 * H * R * dl) * dl
+    return (s if trial > 0.0 else -s), dl
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -54,21 +57,24 @@ def hardening_stress(b, p, eps, gam, par, st, dt):
     E, G, H, Hs, D, iq = par[p, 0], par[p, 1], par[p, 5], par[p, 6], par[p, 7], par[p, 8]
     R = rate_factor(st[b, 4], eps, 1.0, D, iq, dt)
     Rs = rate_factor(st[b, 5], gam, 1.0 / SQRT3, D, iq, dt)
+    s_old, t_old = E * (st[b, 4] - st[b, 0]), G * (st[b, 5] - st[b, 1])
     if dt > 0.0:
         st[b, 4] = eps
         st[b, 5] = gam
     trial = E * (eps - st[b, 0])
-    s, dl, w = hardening_return(trial, E, par[p, 2] if trial >= 0.0 else par[p, 3], H, R, st[b, 2])
+    s, dl = hardening_return(trial, E, par[p, 2] if trial >= 0.0 else par[p, 3], H, R, st[b, 2])
     if dl > 0.0:
-        st[b, 0] += dl if trial > 0.0 else -dl
-        st[b, 2] += dl
-        st[b, 6] += w
+        dl = dl if trial > 0.0 else -dl
+        st[b, 0] += dl
+        st[b, 2] += abs(dl)
+        st[b, 6] += 0.5 * (s_old + s) * dl
     trial = G * (gam - st[b, 1])
-    t, dl, w = hardening_return(trial, G, par[p, 4], Hs, Rs, st[b, 3])
+    t, dl = hardening_return(trial, G, par[p, 4], Hs, Rs, st[b, 3])
     if dl > 0.0:
-        st[b, 1] += dl if trial > 0.0 else -dl
-        st[b, 3] += dl
-        st[b, 6] += w
+        dl = dl if trial > 0.0 else -dl
+        st[b, 1] += dl
+        st[b, 3] += abs(dl)
+        st[b, 6] += 0.5 * (t_old + t) * dl
     return s, t
 
 

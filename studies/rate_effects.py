@@ -1,0 +1,122 @@
+"""T2 with strain hardening and strain-rate dependence: peak and residual displacement of the particle
+method and the FEM reference, perfectly plastic (the paper's law) against linear isotropic hardening
+and Cowper-Symonds rate dependence (mild-steel D = 40.4 1/s, q = 5), each solver on two grids.
+
+The grid uncertainty of each method is the change of a quantity between its two finest grids; the
+PM - FEM difference is quoted with both.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import pandas as pd
+
+from . import beam
+from .common import Case, CaseResult, Results, code_version
+from .report import fmt, history_figure, signed, write_readme, write_table
+
+NAME = "rate_effects"
+TITLE = "T2 with strain hardening and strain-rate dependence (PM and FEM)"
+INDEX = 36                      # position in the reports index
+HARDENING = 2.0e9               # Pa: H = E / 100, tangent modulus E H / (E + H) = 1.98 GPa
+VARIANTS = {
+    "perfectly plastic": (),
+    "hardening": (f"materials.steel.hardening_modulus={HARDENING:g}",),
+    "rate": ('materials.steel.rate={kind="cowper_symonds"}',),
+    "hardening + rate": (f"materials.steel.hardening_modulus={HARDENING:g}", 'materials.steel.rate={kind="cowper_symonds"}'),
+}
+SLUG = {"perfectly plastic": "pp", "hardening": "H", "rate": "cs", "hardening + rate": "Hcs"}
+
+
+def grids(quick: bool) -> dict[str, tuple]:
+    """PM particle counts and FEM mesh sizes [m], coarse to fine."""
+    return {"PM": (200,) if quick else (200, 800), "FEM": (0.04,) if quick else (0.04, 0.02)}
+
+
+def _with(c: Case, variant: str, grid) -> Case:
+    return replace(c, name=f"{c.name}_{SLUG[variant]}", overrides=c.overrides + VARIANTS[variant],
+                   meta={**c.meta, "variant": variant, "grid": grid})
+
+
+def cases(quick: bool) -> list[Case]:
+    g = grids(quick)
+    out = []
+    for v in VARIANTS:
+        out += [_with(beam.pm_case(n, scene=beam.PLASTIC), v, n) for n in g["PM"]]
+        out += [_with(beam.fem_case(h, "quad2", scene=beam.PLASTIC), v, h) for h in g["FEM"]]
+    return out
+
+
+def quantities(r: CaseResult) -> dict[str, float]:
+    """Peak and residual load-point deflection [mm] (downward), the energy error [%]."""
+    u, _, _ = beam.free_vibration(r)
+    return {"peak [mm]": 1e3 * beam.measure(*beam.deflection(r)).peak, "residual [mm]": 1e3 * u,
+            "energy error [%]": 100 * float(r.summary["energy"]["max_rel_error"])}
+
+
+def report(results: Results, out: Path, quick: bool) -> None:
+    res = [results[c.name] for c in cases(quick) if c.name in results]
+    bad = [r.case.name for r in res if not r.complete]
+    if bad:
+        raise RuntimeError(f"{NAME}: runs not complete: {', '.join(bad)}")
+    runs = pd.DataFrame([{"variant": r.case.meta["variant"], "method": r.case.meta["method"],
+                          "grid": (f"N = {r.case.meta['grid']}" if r.case.meta["method"] == "PM"
+                                   else f"h = {1e3 * r.case.meta['grid']:g} mm"),
+                          "steps": int(r.summary["steps"])} | quantities(r) | {"wall time [s]": r.cost_s} for r in res])
+    write_table(runs, out, "runs")
+    g = grids(quick)
+    rows = []
+    for v in VARIANTS:
+        sub = {m: [r for r in res if r.case.meta["variant"] == v and r.case.meta["method"] == m] for m in ("PM", "FEM")}
+        if not sub["PM"] or not sub["FEM"]:
+            continue
+        fine, unc = {}, {}
+        for m, runs_m in sub.items():
+            order = sorted(runs_m, key=lambda r: r.case.meta["grid"] * (1 if m == "PM" else -1))     # coarse to fine
+            fine[m] = quantities(order[-1])
+            coarse = quantities(order[-2]) if len(order) > 1 else None
+            unc[m] = {q: abs(fine[m][q] - coarse[q]) if coarse else float("nan") for q in fine[m]}
+        row = {"variant": v, "PM grid": f"N = {max(g['PM'])}", "FEM grid": f"h = {1e3 * min(g['FEM']):g} mm"}
+        for q in ("peak [mm]", "residual [mm]"):
+            k = q.split(" [")[0]
+            row |= {f"PM {q}": fine["PM"][q], f"FEM {q}": fine["FEM"][q],
+                    f"PM - FEM {k} [mm]": fine["PM"][q] - fine["FEM"][q],
+                    f"PM grid unc. {k} [mm]": unc["PM"][q], f"FEM grid unc. {k} [mm]": unc["FEM"][q]}
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    base = table.set_index("variant").loc["perfectly plastic"]
+    for m in ("PM", "FEM"):
+        for q in ("peak", "residual"):
+            table[f"{m} {q} vs perfectly plastic [%]"] = [beam.pct(x, base[f"{m} {q} [mm]"]) for x in table[f"{m} {q} [mm]"]]
+    write_table(table, out, "table")
+    panels = []
+    for v in VARIANTS:
+        curves = []
+        for r in res:
+            if r.case.meta["variant"] == v and r.case.meta["grid"] in (max(g["PM"]), min(g["FEM"])):
+                t, y = beam.deflection(r)
+                curves.append(dict(t=t, y=y, label=f"{r.case.meta['method']} ({r.case.meta['grid']:g})"))
+        panels.append((f"T2, {v}", curves))
+    history_figure(panels, out / "fig_rate_effects.png", ylabel="load-point displacement (down) [mm]", ncols=2)
+    d = table.set_index("variant")
+    parts = [f"{v}: PM peak {fmt(d.loc[v, 'PM peak [mm]'])} mm, FEM {fmt(d.loc[v, 'FEM peak [mm]'])} mm "
+             f"(PM - FEM {signed(d.loc[v, 'PM - FEM peak [mm]'])} mm; grid uncertainty PM {fmt(d.loc[v, 'PM grid unc. peak [mm]'])}, "
+             f"FEM {fmt(d.loc[v, 'FEM grid unc. peak [mm]'])} mm), residual PM {fmt(d.loc[v, 'PM residual [mm]'])} mm, "
+             f"FEM {fmt(d.loc[v, 'FEM residual [mm]'])} mm (PM - FEM {signed(d.loc[v, 'PM - FEM residual [mm]'])} mm; "
+             f"grid uncertainty PM {fmt(d.loc[v, 'PM grid unc. residual [mm]'])}, FEM {fmt(d.loc[v, 'FEM grid unc. residual [mm]'])} mm)"
+             for v in d.index]
+    effect = "; ".join(f"{v} changes the peak by {signed(d.loc[v, 'PM peak vs perfectly plastic [%]'])} % (PM) and "
+                       f"{signed(d.loc[v, 'FEM peak vs perfectly plastic [%]'])} % (FEM), the residual by "
+                       f"{signed(d.loc[v, 'PM residual vs perfectly plastic [%]'])} % and "
+                       f"{signed(d.loc[v, 'FEM residual vs perfectly plastic [%]'])} %" for v in d.index if v != "perfectly plastic")
+    finding = ". ".join(parts) + ". Against the perfectly plastic law: " + effect + "."
+    notes = [f"Hardening modulus H = {HARDENING:g} Pa (tangent modulus {2e11 * HARDENING / (2e11 + HARDENING):.4g} Pa); "
+             "Cowper-Symonds D = 40.4 1/s, q = 5 (the documented mild-steel defaults). The PM springs take the rate from "
+             "each spring's own strain over the last step; the FEM J2 takes it from the equivalent plastic strain "
+             "increment (viscoplastic overstress), so the two rate laws agree in steady plastic flow only.",
+             "Grid uncertainty = |change between the two finest grids| of each method (NaN in the quick sweep: one grid); "
+             "no observed order is claimed (two grids).",
+             f"Runs made with code version {code_version()} (hash of particle/ and reference_fem/)."]
+    write_readme(out, NAME, TITLE, finding, quick, tables=("table", "runs"), figures=["fig_rate_effects.png"],
+                 notes=notes, headline=parts[0] + ".")
