@@ -29,6 +29,10 @@ VARIANTS = {
 SLUG = {"perfectly plastic": "pp", "hardening": "H", "rate": "cs", "hardening + rate": "Hcs"}
 
 
+FEM_ELEMENT = "quad1"
+QUICK_FEM = ("perfectly plastic", "hardening + rate")     # the quick sweep runs the FEM on these only
+
+
 def grids(quick: bool) -> dict[str, tuple]:
     """PM particle counts and FEM mesh sizes [m], coarse to fine."""
     return {"PM": (200,) if quick else (200, 800), "FEM": (0.04,) if quick else (0.04, 0.02)}
@@ -44,7 +48,8 @@ def cases(quick: bool) -> list[Case]:
     out = []
     for v in VARIANTS:
         out += [_with(beam.pm_case(n, scene=beam.PLASTIC), v, n) for n in g["PM"]]
-        out += [_with(beam.fem_case(h, "quad2", scene=beam.PLASTIC), v, h) for h in g["FEM"]]
+        out += [_with(beam.fem_case(h, FEM_ELEMENT, scene=beam.PLASTIC), v, h) for h in g["FEM"]
+                if not quick or v in QUICK_FEM]
     return out
 
 
@@ -69,10 +74,11 @@ def report(results: Results, out: Path, quick: bool) -> None:
     rows = []
     for v in VARIANTS:
         sub = {m: [r for r in res if r.case.meta["variant"] == v and r.case.meta["method"] == m] for m in ("PM", "FEM")}
-        if not sub["PM"] or not sub["FEM"]:
-            continue
         fine, unc = {}, {}
         for m, runs_m in sub.items():
+            if not runs_m:
+                fine[m] = unc[m] = dict.fromkeys(("peak [mm]", "residual [mm]", "energy error [%]"), float("nan"))
+                continue
             order = sorted(runs_m, key=lambda r: r.case.meta["grid"] * (1 if m == "PM" else -1))     # coarse to fine
             fine[m] = quantities(order[-1])
             coarse = quantities(order[-2]) if len(order) > 1 else None
@@ -111,7 +117,9 @@ def report(results: Results, out: Path, quick: bool) -> None:
                        f"{signed(d.loc[v, 'PM residual vs perfectly plastic [%]'])} % and "
                        f"{signed(d.loc[v, 'FEM residual vs perfectly plastic [%]'])} %" for v in d.index if v != "perfectly plastic")
     finding = ". ".join(parts) + ". Against the perfectly plastic law: " + effect + "."
-    notes = [f"Hardening modulus H = {HARDENING:g} Pa (tangent modulus {2e11 * HARDENING / (2e11 + HARDENING):.4g} Pa); "
+    notes = [f"FEM: {FEM_ELEMENT} elements (J2, plane stress); the quick sweep runs it on "
+             f"{' and '.join(QUICK_FEM)} only (NaN elsewhere).",
+             f"Hardening modulus H = {HARDENING:g} Pa (tangent modulus {2e11 * HARDENING / (2e11 + HARDENING):.4g} Pa); "
              "Cowper-Symonds D = 40.4 1/s, q = 5 (the documented mild-steel defaults). The PM springs take the rate from "
              "each spring's own strain over the last step; the FEM J2 takes it from the equivalent plastic strain "
              "increment (viscoplastic overstress), so the two rate laws agree in steady plastic flow only.",

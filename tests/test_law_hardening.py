@@ -136,3 +136,24 @@ def test_bad_hardening_and_rate_fields_are_refused_by_name(override, field):
     with pytest.raises(SceneError) as exc:
         load_scene(SCENES / "steel_beam_plastic.toml", [override])
     assert exc.value.field.startswith(field)
+
+
+RATE_SCENE = ["bodies.beam.spacing=0.04", "materials.steel.hardening_modulus=2e9",
+              'materials.steel.rate={kind="cowper_symonds"}']
+
+
+@pytest.mark.verification
+def test_rate_law_compiled_steps_equal_the_python_step_loop_and_the_energy_balance_closes(monkeypatch):
+    # the rate reads dt: the compiled runs of steps and the Python step (dt through internal_forces) agree bit
+    # for bit; the dissipation booked per spring keeps KE + SE + D - W small while the beam yields
+    from particle import integrate
+    from particle.run import simulate
+    scene = load_scene(SCENES / "steel_beam_plastic.toml", [*RATE_SCENE, "solver.t_end=0.01"])
+    fast = simulate(scene, progress=False)
+    monkeypatch.setattr(integrate.Stepper, "steps", lambda self, n: [self.step(False) for _ in range(n)])
+    plain = simulate(scene, progress=False)
+    for name in plain.columns:
+        assert np.array_equal(fast.columns[name], plain.columns[name]), name
+    s = fast.summary
+    assert s["counts"]["laws"] == {"elastoplastic_hardening": s["counts"]["bonds"]}
+    assert s["energy"]["dissipated"] > 0.1 * s["energy"]["external"] and s["energy"]["max_rel_error"] < 5e-3
