@@ -30,7 +30,7 @@ SLUG = {"perfectly plastic": "pp", "hardening": "H", "rate": "cs", "hardening + 
 
 
 FEM_ELEMENT = "quad1"
-QUICK_FEM = ("perfectly plastic", "hardening + rate")     # the quick sweep runs the FEM on these only
+QUICK_FEM = ("hardening + rate",)      # the quick sweep runs the FEM on this one only
 
 
 def grids(quick: bool) -> dict[str, tuple]:
@@ -102,28 +102,38 @@ def report(results: Results, out: Path, quick: bool) -> None:
         for r in res:
             if r.case.meta["variant"] == v and r.case.meta["grid"] in (max(g["PM"]), min(g["FEM"])):
                 t, y = beam.deflection(r)
-                curves.append(dict(t=t, y=y, label=f"{r.case.meta['method']} ({r.case.meta['grid']:g})"))
+                grid = r.case.meta["grid"]
+                curves.append(dict(t=t, y=y, label=f"PM, N = {grid}" if r.case.meta["method"] == "PM"
+                                   else f"FEM {FEM_ELEMENT}, h = {1e3 * grid:g} mm"))
         panels.append((f"T2, {v}", curves))
     history_figure(panels, out / "fig_rate_effects.png", ylabel="load-point displacement (down) [mm]", ncols=2)
     d = table.set_index("variant")
-    parts = [f"{v}: PM peak {fmt(d.loc[v, 'PM peak [mm]'])} mm, FEM {fmt(d.loc[v, 'FEM peak [mm]'])} mm "
-             f"(PM - FEM {signed(d.loc[v, 'PM - FEM peak [mm]'])} mm; grid uncertainty PM {fmt(d.loc[v, 'PM grid unc. peak [mm]'])}, "
-             f"FEM {fmt(d.loc[v, 'FEM grid unc. peak [mm]'])} mm), residual PM {fmt(d.loc[v, 'PM residual [mm]'])} mm, "
-             f"FEM {fmt(d.loc[v, 'FEM residual [mm]'])} mm (PM - FEM {signed(d.loc[v, 'PM - FEM residual [mm]'])} mm; "
-             f"grid uncertainty PM {fmt(d.loc[v, 'PM grid unc. residual [mm]'])}, FEM {fmt(d.loc[v, 'FEM grid unc. residual [mm]'])} mm)"
-             for v in d.index]
-    effect = "; ".join(f"{v} changes the peak by {signed(d.loc[v, 'PM peak vs perfectly plastic [%]'])} % (PM) and "
-                       f"{signed(d.loc[v, 'FEM peak vs perfectly plastic [%]'])} % (FEM), the residual by "
-                       f"{signed(d.loc[v, 'PM residual vs perfectly plastic [%]'])} % and "
-                       f"{signed(d.loc[v, 'FEM residual vs perfectly plastic [%]'])} %" for v in d.index if v != "perfectly plastic")
+
+    def pm(v: float) -> str:
+        return ("+" if v >= 0 else "") + fmt(v)
+
+    def pair(v: str, q: str) -> str:
+        return (f"{q} PM {fmt(d.loc[v, f'PM {q} [mm]'])} mm, FEM {fmt(d.loc[v, f'FEM {q} [mm]'])} mm, PM - FEM "
+                f"{pm(d.loc[v, f'PM - FEM {q} [mm]'])} mm (grid uncertainty PM {fmt(d.loc[v, f'PM grid unc. {q} [mm]'])} mm, "
+                f"FEM {fmt(d.loc[v, f'FEM grid unc. {q} [mm]'])} mm)")
+    parts = [f"{v}: {pair(v, 'peak')}; {pair(v, 'residual')}" for v in d.index]
+    effect = "; ".join(f"{v} changes the peak by {signed(d.loc[v, 'PM peak vs perfectly plastic [%]'])} (PM) and "
+                       f"{signed(d.loc[v, 'FEM peak vs perfectly plastic [%]'])} (FEM), the residual by "
+                       f"{signed(d.loc[v, 'PM residual vs perfectly plastic [%]'])} and "
+                       f"{signed(d.loc[v, 'FEM residual vs perfectly plastic [%]'])}" for v in d.index if v != "perfectly plastic")
+    energy = runs.groupby(["variant", "method"])["energy error [%]"].max()
+    effect += (f". Energy error (max over grids): PM {fmt(energy.xs('PM', level='method').max())} % with the rate law "
+               f"against {fmt(energy.xs('PM', level='method').drop(['rate', 'hardening + rate'], errors='ignore').max())} % "
+               "without it (the spring's rate, and with it the yield stress, changes from step to step), FEM "
+               f"{fmt(energy.xs('FEM', level='method').max())} %")
     finding = ". ".join(parts) + ". Against the perfectly plastic law: " + effect + "."
     notes = [f"FEM: {FEM_ELEMENT} elements (J2, plane stress); the quick sweep runs it on "
-             f"{' and '.join(QUICK_FEM)} only (NaN elsewhere).",
+             f"{' and '.join(QUICK_FEM)} only (n/a elsewhere).",
              f"Hardening modulus H = {HARDENING:g} Pa (tangent modulus {2e11 * HARDENING / (2e11 + HARDENING):.4g} Pa); "
              "Cowper-Symonds D = 40.4 1/s, q = 5 (the documented mild-steel defaults). The PM springs take the rate from "
              "each spring's own strain over the last step; the FEM J2 takes it from the equivalent plastic strain "
              "increment (viscoplastic overstress), so the two rate laws agree in steady plastic flow only.",
-             "Grid uncertainty = |change between the two finest grids| of each method (NaN in the quick sweep: one grid); "
+             "Grid uncertainty = |change between the two finest grids| of each method (n/a in the quick sweep: one grid); "
              "no observed order is claimed (two grids).",
              f"Runs made with code version {code_version()} (hash of particle/ and reference_fem/)."]
     write_readme(out, NAME, TITLE, finding, quick, tables=("table", "runs"), figures=["fig_rate_effects.png"],
