@@ -46,7 +46,7 @@ MATERIAL_MODELS: dict[str, dict[str, Any]] = {
 MATERIAL_CHOICES = {"concrete": ("softening",)}          # string-valued keys, stored as Material fields
 MATERIAL_TABLES = {"elastoplastic": ("rate",)}            # table-valued keys, flattened into params
 # rate dependence of the yield stress: kind -> parameters (name, default, unit, lower bound (open)).
-# Cowper-Symonds sigma_y,dyn = sigma_y (1 + (rate / D)^(1/q)); defaults: mild steel (Jones, Structural Impact).
+# Cowper-Symonds sigma_y,dyn = sigma_y (1 + (rate / D)^(1/q)); the defaults are the usual mild-steel values.
 RATE_KINDS = {"cowper_symonds": (("D", 40.4, "1/s", 0.0), ("q", 5.0, "-", 0.0))}
 COMPOSITE_KEYS = ("model", "concrete", "steel", "bar_area", "E", "nu", "density", "tensile_yield",
                   "compressive_yield", "shear_yield_stress")
@@ -444,9 +444,10 @@ def _composite(name: str, d: dict, materials: dict[str, Material], bodies: dict[
         if n not in materials or materials[n].model != model:
             raise SceneError(f"{p}.{key}", n, f"must name a material with model = '{model}'")
     con, st = materials[c_name], materials[s_name]
-    for key, off in (("hardening_modulus", st.params["hardening_modulus"]), ("rate", st.params["rate_q"])):
-        if off:
-            raise SceneError(f"materials.{s_name}.{key}", off,
+    rate = {"kind": "cowper_symonds", "D": st.params["rate_D"], "q": st.params["rate_q"]}
+    for key, value in (("hardening_modulus", st.params["hardening_modulus"]), ("rate", rate if rate["q"] else 0.0)):
+        if value:
+            raise SceneError(f"materials.{s_name}.{key}", value,
                              f"is not used by the composite material '{name}' (eq. 11-12 smear a perfectly "
                              "plastic steel); allowed: not given")
     users = [b for b in bodies.values() if b.material == name]

@@ -30,7 +30,8 @@ SLUG = {"perfectly plastic": "pp", "hardening": "H", "rate": "cs", "hardening + 
 
 
 FEM_ELEMENT = "quad1"
-QUICK_FEM = ("hardening + rate",)      # the quick sweep runs the FEM on this one only
+QUICK_FEM: tuple[str, ...] = ()        # the quick sweep runs the PM only (one FEM T2 run would take it over its
+                                       # 20 s budget); the PM - FEM rows are the full sweep's
 
 
 def grids(quick: bool) -> dict[str, tuple]:
@@ -113,22 +114,26 @@ def report(results: Results, out: Path, quick: bool) -> None:
         return ("+" if v >= 0 else "") + fmt(v)
 
     def pair(v: str, q: str) -> str:
+        if pd.isna(d.loc[v, f"FEM {q} [mm]"]):
+            return f"{q} PM {fmt(d.loc[v, f'PM {q} [mm]'])} mm (no FEM run in this sweep)"
         return (f"{q} PM {fmt(d.loc[v, f'PM {q} [mm]'])} mm, FEM {fmt(d.loc[v, f'FEM {q} [mm]'])} mm, PM - FEM "
                 f"{pm(d.loc[v, f'PM - FEM {q} [mm]'])} mm (grid uncertainty PM {fmt(d.loc[v, f'PM grid unc. {q} [mm]'])} mm, "
                 f"FEM {fmt(d.loc[v, f'FEM grid unc. {q} [mm]'])} mm)")
     parts = [f"{v}: {pair(v, 'peak')}; {pair(v, 'residual')}" for v in d.index]
-    effect = "; ".join(f"{v} changes the peak by {signed(d.loc[v, 'PM peak vs perfectly plastic [%]'])} (PM) and "
-                       f"{signed(d.loc[v, 'FEM peak vs perfectly plastic [%]'])} (FEM), the residual by "
-                       f"{signed(d.loc[v, 'PM residual vs perfectly plastic [%]'])} and "
-                       f"{signed(d.loc[v, 'FEM residual vs perfectly plastic [%]'])}" for v in d.index if v != "perfectly plastic")
-    energy = runs.groupby(["variant", "method"])["energy error [%]"].max()
-    effect += (f". Energy error (max over grids): PM {fmt(energy.xs('PM', level='method').max())} % with the rate law "
-               f"against {fmt(energy.xs('PM', level='method').drop(['rate', 'hardening + rate'], errors='ignore').max())} % "
-               "without it (the spring's rate, and with it the yield stress, changes from step to step), FEM "
-               f"{fmt(energy.xs('FEM', level='method').max())} %")
+    def change(v: str, q: str) -> str:
+        pm_, fem_ = d.loc[v, f"PM {q} vs perfectly plastic [%]"], d.loc[v, f"FEM {q} vs perfectly plastic [%]"]
+        return f"{signed(pm_)} (PM)" + ("" if pd.isna(fem_) else f" and {signed(fem_)} (FEM)")
+    effect = "; ".join(f"{v} changes the peak by {change(v, 'peak')}, the residual by {change(v, 'residual')}"
+                       for v in d.index if v != "perfectly plastic")
+    rated = runs["variant"].str.contains("rate")
+    pm, fem = runs["method"] == "PM", runs["method"] == "FEM"
+    effect += (f". Energy error (max over grids): PM {fmt(runs.loc[pm & rated, 'energy error [%]'].max())} % with the "
+               f"rate law against {fmt(runs.loc[pm & ~rated, 'energy error [%]'].max())} % without it (the spring's rate, "
+               "and with it the yield stress, changes from step to step)"
+               + (f", FEM {fmt(runs.loc[fem, 'energy error [%]'].max())} %" if fem.any() else ""))
     finding = ". ".join(parts) + ". Against the perfectly plastic law: " + effect + "."
     notes = [f"FEM: {FEM_ELEMENT} elements (J2, plane stress); the quick sweep runs it on "
-             f"{' and '.join(QUICK_FEM)} only (n/a elsewhere).",
+             f"{' and '.join(QUICK_FEM) or 'no variant'} (n/a elsewhere).",
              f"Hardening modulus H = {HARDENING:g} Pa (tangent modulus {2e11 * HARDENING / (2e11 + HARDENING):.4g} Pa); "
              "Cowper-Symonds D = 40.4 1/s, q = 5 (the documented mild-steel defaults). The PM springs take the rate from "
              "each spring's own strain over the last step; the FEM J2 takes it from the equivalent plastic strain "

@@ -157,3 +157,10 @@ def test_rate_law_compiled_steps_equal_the_python_step_loop_and_the_energy_balan
     s = fast.summary
     assert s["counts"]["laws"] == {"elastoplastic_hardening": s["counts"]["bonds"]}
     assert s["energy"]["dissipated"] > 0.1 * s["energy"]["external"] and s["energy"]["max_rel_error"] < 5e-3
+
+
+def test_a_composite_refuses_a_steel_with_hardening_by_name():
+    from particle.schema import SceneError
+    with pytest.raises(SceneError) as exc:
+        load_scene(SCENES / "rc_beam.toml", ["materials.rebar.hardening_modulus=2e9"])
+    assert exc.value.field == "materials.rebar.hardening_modulus" and "composite" in str(exc.value)
