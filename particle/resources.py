@@ -7,7 +7,7 @@
   materials, spacing and solver; omega_max is set by the stiffest local mode, which a patch holds).
 - memory: BASE_MB plus bytes per particle and per bond of the set-up peak (fitted to the peak VmHWM
   of fresh `particle run`s: 205 MB at 5.1e4 particles, 314 MB at 2.0e5, T1 lattice; the benchmark's
-  888 MB at 1e6) plus the state of each spring law.
+  888 MB at 1e6) plus the state of each spring law (its state columns from the law registry).
 - run time: steps x (bonds x seconds per bond update of the law + dofs x seconds per dof), rates of the bond kernel on one thread (reports/performance; machine-dependent).
 
 `check(estimate)` refuses a run whose memory exceeds the memory available (MemAvailable, and a
@@ -29,7 +29,6 @@ BYTES_PER_PARTICLE = 300.0            # set-up peak: lattice, KD-tree, n0, leapf
 BYTES_PER_BOND = 220.0                # set-up peak: pair lists, Bonds table, kernel copies, stresses
 SECONDS_PER_BOND = {"elastic": 1.3e-8, "elastoplastic": 3.2e-8, "composite": 3.2e-8, "concrete": 7.5e-8}
 SECONDS_PER_DOF = 4.0e-9              # leapfrog update and energy sum, per dof
-STATE_COLUMNS = {"elastic": 0, "elastoplastic": 3, "composite": 3, "concrete": 6}
 # value ranges outside of which a valid number is almost certainly a unit slip (SI)
 PLAUSIBLE = {"E": (1e3, 1e13, "Pa"), "density": (1.0, 1e5, "kg/m3"), "spacing": (1e-6, 10.0, "m"),
              "thickness": (1e-6, 100.0, "m"), "t_end": (1e-9, 1e3, "s")}
@@ -62,6 +61,7 @@ def patch_scene(scene: Scene) -> Scene:
 def estimate(scene: Scene) -> dict:
     """Particles, bonds, peak memory [MB], dt [s], steps and run time [s] of a PM / DEM run, without
     building the model (a patch model gives dt)."""
+    from .laws import law_of
     from .model import build_model
     from .timestep import omega_max
     particles = sum(b.shape[0] * b.shape[1] for b in scene.bodies.values())
@@ -69,7 +69,8 @@ def estimate(scene: Scene) -> dict:
     law_of_body = ["elastic" if scene.solver.elastic else scene.materials[b.material].model
                    for b in scene.bodies.values()]
     share = [b.shape[0] * b.shape[1] / particles for b in scene.bodies.values()]
-    state = sum(s * STATE_COLUMNS[law] for s, law in zip(share, law_of_body)) * 8.0
+    columns = [0 if scene.solver.elastic else law_of(scene.materials[b.material]).n_state for b in scene.bodies.values()]
+    state = sum(s * n for s, n in zip(share, columns)) * 8.0
     memory = BASE_MB + (particles * BYTES_PER_PARTICLE + bonds * (BYTES_PER_BOND + state)) / 2 ** 20
     dt = scene.solver.dt
     if dt is None:
