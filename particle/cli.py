@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
-import time
 
 from .schema import SceneError
+from .solvers import REGISTRY
+from .solvers import check as check_capabilities
 
 INFO_BUILD_PARTICLES = 200_000     # `info` builds the model (and times a burst) only up to this size
 
@@ -25,7 +25,7 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("scene")
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scene field, e.g. solver.beta=4 (value parsed as TOML)")
-        p.add_argument("--solver", choices=("pm", "dem", "fem"), help="override solver.method")
+        p.add_argument("--solver", choices=tuple(REGISTRY), help="override solver.method")
         if name == "run":
             p.add_argument("--out", help="output folder")
             p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -73,6 +73,7 @@ def _main(argv: list[str] | None) -> int:
     from .run import check_threads, simulate
     check_out(args.resume or args.out, args.resume is not None, "--resume" if args.resume else "--out")
     check_threads(args.threads)
+    check_capabilities(scene, args.threads, args.resume is not None)
     for w in warnings(scene):
         print(f"warning: {w}", file=sys.stderr)
     if scene.solver.method != "fem":
@@ -102,49 +103,10 @@ def _check_run_flags(args) -> None:
 
 
 def info(scene, build_limit: int = INFO_BUILD_PARTICLES) -> dict:
-    """Sizes, dt and an estimate of the run time from a short timed burst of steps; first the estimates
-    of `resources.estimate` (memory, dt, steps, run time) made without building the model, which is
-    all that is done above `build_limit` particles."""
-    if scene.solver.method == "fem":
-        from reference_fem.solve import info as fem_info
-        return fem_info(scene)
-    from .resources import estimate, warnings
-    est = {"scene": scene.title, "method": scene.solver.method, **estimate(scene), "warnings": warnings(scene)}
-    if est["particles"] > build_limit:
-        return {**est, "note": f"the model is not built above {build_limit} particles (its set-up alone takes "
-                               f"seconds to minutes); the values are estimates"}
-    from .integrate import Stepper
-    from .model import build_model
-    from .timestep import stable_dt
-    t0 = time.perf_counter()
-    model = build_model(scene)
-    dt, dt_crit = stable_dt(model)
-    setup = time.perf_counter() - t0
-    steps = math.ceil(scene.solver.t_end / dt - 1e-9)
-    st = Stepper(model, dt)
-    st.step(False)
-    t1 = time.perf_counter()
-    burst = 0
-    while burst < 10000 and time.perf_counter() - t1 < 0.5:
-        st.step(False)
-        burst += 1
-    per_step = (time.perf_counter() - t1) / max(burst, 1)
-    moduli, moduli_warnings = lattice_moduli_report(scene)
-    return {**est, "particles": model.particles.n,
-            "bonds": int(model.bonds.n), "dofs": model.n_dofs, "dt": dt, "dt_crit": dt_crit, "steps": steps,
-            "setup_time_s": round(setup, 3), "us_per_step": round(1e6 * per_step, 2),
-            "estimated_run_time_s": round(steps * per_step, 2), "effective_moduli": moduli,
-            "warnings": est["warnings"] + moduli_warnings, "choices": model.choices}
-
-
-def lattice_moduli_report(scene) -> tuple[dict, list[str]]:
-    """The lattice's effective moduli per material and the warnings on them, each also printed to stderr."""
-    from .effective import effective_moduli, moduli_warnings
-    moduli = effective_moduli(scene)
-    warnings = moduli_warnings(scene, moduli)
-    for w in warnings:
-        print(f"warning: {w}", file=sys.stderr)
-    return moduli, warnings
+    """What `particle info` prints: the registered solver's sizes, dt, steps and estimates
+    (`solvers.info`; the particle method builds the model only up to `build_limit` particles)."""
+    from .solvers import info as solver_info
+    return solver_info(scene, build_limit)
 
 
 if __name__ == "__main__":

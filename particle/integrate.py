@@ -1,29 +1,21 @@
 """Explicit central-difference time loop shared by the PM and DEM models (paper eq. 2).
 
-Each step: internal forces (kernels), external loads, leapfrog update, energy bookkeeping
+The PM stepper (the loop over steps is the shared driver, `particle.driver`). Each step: internal
+forces (kernels), external loads, leapfrog update, energy bookkeeping
 (kinetic, strain, dissipated, external work by the trapezoidal rule), a cheap finite / energy
 growth check, and the callbacks that record history and frames.
 """
 from __future__ import annotations
 
-import sys
-import time
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from . import kernels
+from .driver import Unstable, run_steps  # noqa: F401  (run_steps: the shared driver's loop, re-exported for tests)
 from .model import Model
 from .probes import State
 from .ramp import ramp_integral
-
-
-BLOCK = 500        # longest run of steps between checks for a signal or a progress line
-
-
-class Unstable(RuntimeError):
-    """The run went unstable; the message names step, time, particle and quantity."""
 
 
 @dataclass
@@ -137,33 +129,3 @@ class Stepper:
             p = int(np.argmax(np.abs(U).max(axis=1)))
             raise Unstable(f"unstable at step {self.n}, t = {t:.6g} s: {bad}; largest motion at particle {p} "
                            f"(x = {self.model.particles.x[p, 0]:.4g}, y = {self.model.particles.x[p, 1]:.4g} m)")
-
-
-def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[State], None],
-              stop: Callable[[], bool] = lambda: False, progress_every: float = 5.0, label: str = "",
-              checkpoint: Callable[[Stepper], None] | None = None, checkpoint_every: int = 0) -> str:
-    """Step through t_n, n = stepper.n .. n_steps; pass the state of every `every`-th step (and the
-    last) to `on_state`; call `checkpoint` every `checkpoint_every` steps. Return 'complete' or
-    'interrupted'."""
-    t0 = last = time.perf_counter()
-    start = stepper.n
-    while stepper.n <= n_steps:
-        if stop():
-            return "interrupted"
-        n = stepper.n
-        if n % every == 0 or n == n_steps:
-            on_state(stepper.step(True))
-        else:                           # up to the next record, checkpoint or block end: no callbacks between
-            nxt = min((n // every + 1) * every, n_steps, n + BLOCK,
-                      (n // checkpoint_every + 1) * checkpoint_every if checkpoint is not None else n_steps)
-            stepper.steps(nxt - n)
-        if checkpoint is not None and stepper.n % checkpoint_every == 0 and stepper.n <= n_steps:
-            checkpoint(stepper)
-        now = time.perf_counter()
-        if progress_every and now - last >= progress_every:
-            done = (stepper.n - start) / max(n_steps + 1 - start, 1)
-            eta = (now - t0) * (1 - done) / max(done, 1e-12)
-            print(f"{label}step {stepper.n}/{n_steps} t = {stepper.n * stepper.dt:.5g} s "
-                  f"({100 * done:.0f} %, {now - t0:.1f} s elapsed, ~{eta:.0f} s left)", file=sys.stderr, flush=True)
-            last = now
-    return "complete"

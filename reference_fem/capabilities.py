@@ -1,38 +1,65 @@
-"""What the FEM reference honours, in one table; `check` refuses everything else by name before any
-computation (`SceneError(field, value, "is not implemented by the FEM reference (solver fem); ...")`).
-
-| scene field | FEM |
-|---|---|
-| materials: elastic; elastoplastic (yield_stress; shear_yield_stress 0 or yield_stress/sqrt 3: von Mises) | honoured |
-| materials: concrete (E, nu, density, tensile_strength, fracture_energy or softening_modulus, softening, crack_band_length) | honoured: crack-band damage (`damage.py`) |
-| materials.concrete.compressive_strength | a limit: compression stays elastic; a run that reaches it stops, naming the field |
-| materials.concrete: cohesion, friction_angle, residual_cohesion, cohesion_fades given explicitly | refused (Rankine tension cracking only) |
-| materials: composite | refused |
-| bodies, loads, initial_velocity, symmetry (x and y planes) | honoured |
-| supports: pinned, roller, fixed on an edge or box (translations of all selected nodes) | honoured |
-| supports: fixed on a single point (a node holds no rotation) | refused |
-| supports.velocity, supports.velocity_ramp | honoured: prescribed displacement v R(t) of the held dofs |
-| notches (segments along mesh lines) | honoured: mesh split (`notches.py`); other segments refused there |
-| weaken | refused unless every material is elastic (a strength factor then changes nothing in any solver) |
-| probes: displacement, velocity, rotation, bond_stress, bond_strain, particle_stress, section_force, energy, opening, reaction | honoured (`probes.py`) |
-| solver: method, t_end, dt, safety (<= 0.9), fem_element, fem_refine, elastic, mass_scaling | honoured |
-| solver: kinematics = "corotational" | refused (small strain only) |
-| solver: beta, weight, radius_factor, boundary, shear_factor | the particle method's discretisation: not used (no meaning for a mesh) |
-| output: history_every, frames_every, progress_every | honoured |
-| output.checkpoint_every > 0, --threads != 1, --resume | refused |
+"""What the FEM reference implements: its capability table (`TABLE`, keyed as `particle.capabilities.KEYS`;
+`CAPABILITIES["fem"].markdown()` prints it) and the checks of its conditional rows. The registry's
+check refuses everything else by name before any computation (`SceneError(field, value, "is not
+implemented by the FEM reference (solver fem): ...")`). In short: elastic, elastoplastic (von Mises J2)
+and concrete (Rankine crack band, `damage.py`) materials; every support kind on edges and boxes, moving
+supports and ramps, notches along mesh lines, symmetry planes, every probe kind (`probes.py`),
+checkpoints and `--resume` (the shared driver); refused: composite, the springs' Mohr-Coulomb inputs,
+corotational kinematics, a fixed single point, `--threads` other than 1, weaken lines unless every
+material is elastic. The lattice's beta, weight, radius_factor, boundary and shear_factor do not
+apply to a mesh.
 """
 from __future__ import annotations
 
 import math
 
+from particle.capabilities import CONDITIONAL, HONOURED, KEYS, NOT_APPLICABLE, REFUSED, Capabilities
 from particle.scene import Scene, SceneError
 
-NOT_FEM = "is not implemented by the FEM reference (solver fem)"
 MATERIAL_MODELS = ("elastic", "elastoplastic", "concrete")
-PROBE_KINDS = ("displacement", "velocity", "rotation", "bond_stress", "bond_strain", "particle_stress",
-               "section_force", "energy", "opening", "reaction")
 CONCRETE_REFUSED = ("cohesion", "friction_angle", "residual_cohesion", "cohesion_fades")   # Mohr-Coulomb shear of the springs
 PM_DISCRETISATION = ("beta", "weight", "radius_factor", "boundary", "shear_factor")
+
+TABLE: dict[str, tuple[str, str]] = {
+    **{k: (HONOURED, "") for k in KEYS},
+    "materials.model=composite": (REFUSED, "the FEM has no layered reinforced-concrete law"),
+    "materials.elastoplastic.shear_yield_stress": (CONDITIONAL, "von Mises J2: 0 or yield_stress / sqrt 3 only"),
+    "materials.concrete.compressive_strength": (HONOURED, "a limit: compression stays elastic; a run that "
+                                                "reaches it stops, naming the field"),
+    **{f"materials.concrete.{k}": (REFUSED, "its concrete cracks in tension (Rankine crack band) and is elastic "
+                                   "in shear and compression") for k in CONCRETE_REFUSED},
+    "supports.kind=fixed": (CONDITIONAL, "on an edge or a box (translations); on a single point refused: a node "
+                            "holds no rotation"),
+    "notches": (HONOURED, "mesh split along mesh lines (notches.py); other segments refused there"),
+    "weaken": (CONDITIONAL, "only when every material is elastic (a strength factor then changes nothing)"),
+    "solver.kinematics": (REFUSED, "small strain only"),
+    **{f"solver.{k}": (NOT_APPLICABLE, "the particle method's discretisation: no meaning for a mesh")
+       for k in PM_DISCRETISATION},
+    "solver.safety": (HONOURED, "<= 0.9 (dt = safety * 2/omega_max); above refused by name in build_model"),
+    "--threads": (REFUSED, "the FEM is serial"),
+}
+
+
+def conditions(scene: Scene, threads: int = 1, resume: bool = False) -> None:
+    """The `conditional` rows of TABLE: refuse by name what falls outside them."""
+    nf = CAPABILITIES["fem"].refusal
+    used = {b.material for b in scene.bodies.values()}
+    for name in sorted(used):
+        m = scene.materials[name]
+        if scene.solver.elastic or m.model != "elastoplastic":
+            continue
+        tau = m.params.get("shear_yield_stress", 0.0)
+        if tau and not math.isclose(tau, m.params["yield_stress"] / math.sqrt(3.0), rel_tol=1e-9):
+            raise SceneError(f"materials.{name}.shear_yield_stress", tau, f"{nf}: von Mises J2 sets it to "
+                             f"yield_stress / sqrt 3; allowed: 0 or {m.params['yield_stress'] / math.sqrt(3.0):.6g}")
+    if scene.weaken and not all_elastic(scene):
+        name, w = next(iter(scene.weaken.items()))
+        raise SceneError(f"weaken.{name}", {"line": {w.axis: w.at}, "factor": w.factor},
+                         f"{nf}: it scales spring strengths; allowed only when every material is elastic")
+    for name, s in scene.supports.items():
+        if s.kind == "fixed" and s.select.kind == "point":
+            raise SceneError(f"supports.{name}.kind", s.kind, f"{nf} on a single point: a node holds no "
+                             "rotation; allowed there: pinned, roller (or select an edge or a box)")
 
 
 def all_elastic(scene: Scene) -> bool:
@@ -40,41 +67,4 @@ def all_elastic(scene: Scene) -> bool:
     return scene.solver.elastic or all(m.model == "elastic" for m in scene.materials.values())
 
 
-def check(scene: Scene, threads: int = 1) -> None:
-    """Refuse, by field name, every scene field or option that the FEM reference does not implement."""
-    if threads != 1:
-        raise SceneError("--threads", threads, f"{NOT_FEM}; allowed: 1")
-    if scene.output.checkpoint_every:
-        raise SceneError("output.checkpoint_every", scene.output.checkpoint_every, f"{NOT_FEM}; allowed: 0")
-    if scene.solver.kinematics != "small":
-        raise SceneError("solver.kinematics", scene.solver.kinematics, f"{NOT_FEM}: small strain only; allowed: small")
-    used = {b.material for b in scene.bodies.values()}
-    for name in sorted(used):
-        m = scene.materials[name]
-        p = f"materials.{name}"
-        if m.model not in MATERIAL_MODELS:
-            raise SceneError(f"{p}.model", m.model, f"{NOT_FEM}; allowed: {', '.join(MATERIAL_MODELS)}")
-        if scene.solver.elastic:
-            continue
-        if m.model == "elastoplastic":
-            tau = m.params.get("shear_yield_stress", 0.0)
-            if tau and not math.isclose(tau, m.params["yield_stress"] / math.sqrt(3.0), rel_tol=1e-9):
-                raise SceneError(f"{p}.shear_yield_stress", tau, f"{NOT_FEM}: von Mises J2 sets it to "
-                                 f"yield_stress / sqrt 3; allowed: 0 or {m.params['yield_stress'] / math.sqrt(3.0):.6g}")
-        if m.model == "concrete":
-            raw = scene.raw.get("materials", {}).get(name, {})
-            for key in CONCRETE_REFUSED:
-                if key in raw:
-                    raise SceneError(f"{p}.{key}", raw[key], f"{NOT_FEM}: its concrete cracks in tension "
-                                     "(Rankine crack band) and is elastic in shear and compression; allowed: not given")
-    if scene.weaken and not all_elastic(scene):
-        name, w = next(iter(scene.weaken.items()))
-        raise SceneError(f"weaken.{name}", {"line": {w.axis: w.at}, "factor": w.factor},
-                         f"{NOT_FEM}: it scales spring strengths; allowed only when every material is elastic")
-    for name, s in scene.supports.items():
-        if s.kind == "fixed" and s.select.kind == "point":
-            raise SceneError(f"supports.{name}.kind", s.kind, f"{NOT_FEM} on a single point: a node holds no "
-                             "rotation; allowed there: pinned, roller (or select an edge or a box)")
-    for name, p in scene.probes.items():
-        if p.kind not in PROBE_KINDS:
-            raise SceneError(f"probes.{name}.kind", p.kind, f"{NOT_FEM}; allowed: {', '.join(PROBE_KINDS)}")
+CAPABILITIES = {"fem": Capabilities("fem", "the FEM reference", TABLE, conditions)}

@@ -18,14 +18,16 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
-from particle.output import FrameWriter, peak_memory_mb, probe_peaks, write_history, write_summary
-from particle.run import interruptible, inertia_ratio
+from particle.checkpoint import check_shapes
+from particle.driver import Result, Unstable, drive, finish
+from particle.driver import summary as run_summary
 from particle.scene import Material, Scene, SceneError
+from particle.solvers import Solver
 from . import boundary, capabilities, damage, notches, operators
 from .frames import frame_data, subcells
 from .mesh import FemMesh, build_mesh
@@ -33,6 +35,7 @@ from .plasticity import NCOMP, elastic_matrix, j2_update
 from .probes import State, build_probes
 
 MAX_SAFETY = 0.9
+ENERGY_SERIES = ("kinetic", "strain", "dissipated", "external")     # kept per step for the balance error
 
 
 @dataclass
@@ -116,10 +119,10 @@ def time_step(scene: Scene, omega: float) -> tuple[float, int]:
     return t_end / steps, steps
 
 
-def build_model(scene: Scene, threads: int = 1) -> Model:
+def build_model(scene: Scene, threads: int = 1, resume: bool = False) -> Model:
     """Mesh (split along the notches), operators, supports, loads and the stable time step of a scene;
-    refuses first whatever the FEM does not implement (capabilities.check)."""
-    capabilities.check(scene, threads)
+    refuses first whatever the FEM does not implement (its capability table)."""
+    capabilities.CAPABILITIES["fem"].check(scene, threads, resume)
     if scene.solver.dt is None and scene.solver.safety > MAX_SAFETY:
         raise SceneError("solver.safety", scene.solver.safety, f"must be <= {MAX_SAFETY} for the FEM reference "
                          "(dt = safety * 2/omega_max)")
@@ -192,85 +195,105 @@ def compression_limit(model: Model, sigma: np.ndarray) -> str:
     return ""
 
 
-def _integrate(scene: Scene, model: Model, progress: bool,
-               on_frame: Callable[[float, State, PlasticState | None], None] | None,
-               stop: Callable[[], bool] = lambda: False) -> tuple:
-    fm, B, BT, w, dt = model.fm, model.B, model.BT, model.w, model.dt
-    ncomp = NCOMP[fm.dim]
-    tol = 1e-9 * max(max(b.size) for b in scene.bodies.values())
-    probes = build_probes(fm, scene.probes, B, w, operators.element_gradients(fm), tol, model.supports)
-    st = PlasticState(len(w), ncomp, model.groups) if any(g.kind != "elastic" for g in model.groups) else None
-    u, v = np.zeros(fm.n_dofs), model.v0.copy()
-    vh = v.copy()
-    du = np.zeros_like(u)
-    sigma = np.zeros((len(w), ncomp))
-    m_free = model.m * (model.minv > 0)                  # held nodes' mass belongs to the supports
-    energy = dict(kinetic=0.0, strain=0.0, dissipated=0.0, external=0.0, error=0.0)
-    state = State(u, v, np.zeros_like(sigma), sigma, energy)
-    f_app_prev = np.zeros(fm.n_dofs)
-    every, fevery = scene.output.history_every, scene.output.frames_every
-    t_rec, rows, wext_hist, err_hist, ke_hist = [], [], [], [], []
-    status, reason = "complete", ""
-    last_print = time.perf_counter()
-    n = 0
-    try:
-        for n in range(model.steps + 1):
-            t = n * dt
-            if stop():
-                status, reason = "interrupted", f"interrupted by a signal at step {n}, t = {t:.6g} s"
-                break
-            eps = (B @ u).reshape(-1, ncomp)
-            energy["dissipated"] += stress_update(model, eps, sigma, st)
-            fext = _external(model, t)
-            f_int = BT @ (w[:, None] * sigma).ravel()
-            f_app = np.where(model.fixed, f_int, fext)        # on held DOFs: loads + reactions = f_int
-            energy["external"] += 0.5 * float((f_app + f_app_prev) @ du)
-            a = (fext - f_int) * model.minv
-            if n > 0:
-                np.add(vh, 0.5 * dt * a, out=v)
-            for mo in model.motions:
-                v[mo.dofs] = mo.speed(t)
-            energy["kinetic"] = 0.5 * float(m_free @ (v * v))
-            eel = eps - st.eps_p if st is not None else eps
-            energy["strain"] = 0.5 * float(w @ np.einsum("qc,qc->q", sigma, eel))
-            energy["error"] = energy["kinetic"] + energy["strain"] + energy["dissipated"] - energy["external"]
-            wext_hist.append(energy["external"])
-            err_hist.append(energy["error"])
-            ke_hist.append(energy["kinetic"])
-            if not math.isfinite(energy["kinetic"] + energy["strain"] + energy["external"]):
-                bad = next(k for k, x in energy.items() if not math.isfinite(x))
-                status, reason = "aborted", f"non-finite {bad} energy at step {n}, t = {t:.6g} s"
-                break
-            limit = compression_limit(model, sigma)
-            if limit:
-                status, reason = "aborted", f"at step {n}, t = {t:.6g} s: {limit}"
-                break
-            state.eps, state.f_int, state.f_ext = eps, f_int, fext
-            if n % every == 0 or n == model.steps:
-                t_rec.append(t)
-                rows.append([f(state) for f in probes.values()])
-            if on_frame is not None and fevery and n % fevery == 0:
-                on_frame(t, state, st)
-            if progress and n % 64 == 0 and time.perf_counter() - last_print >= scene.output.progress_every:
-                last_print = time.perf_counter()
-                print(f"[fem] step {n}/{model.steps}  t = {t:.6g} s  ({100.0 * n / model.steps:.1f} %)",
-                      file=sys.stderr, flush=True)
-            if n == model.steps:
-                break
-            np.add(v, 0.5 * dt * a, out=vh)
-            for mo in model.motions:
-                vh[mo.dofs] = (mo.displacement(t + dt) - mo.displacement(t)) / dt
-            np.multiply(vh, dt, out=du)
-            u += du
-            for mo in model.motions:
-                u[mo.dofs] = mo.displacement(t + dt)
-            f_app_prev = f_app
-    except KeyboardInterrupt:
-        status, reason = "interrupted", f"interrupted at step {n}, t = {n * dt:.6g} s"
-    cols = np.array(rows, float).reshape(len(rows), len(probes))
-    columns = {name: cols[:, k] for k, name in enumerate(probes)}
-    hist = {"external": np.array(wext_hist), "error": np.array(err_hist), "kinetic": np.array(ke_hist)}
-    return np.array(t_rec), columns, status, reason, n, hist, energy
+class FemStepper:
+    """The FEM's state under the driver's contract (`particle.driver.Stepper`): u_n, v_(n-1/2) (vh),
+    the last increment du and applied forces f_app (for the trapezoidal external work), the material
+    state, the energy accumulators and the per-step energy series (for the balance error)."""
+
+    def __init__(self, model: Model, probes: dict):
+        fm, w = model.fm, model.w
+        self.model, self.probes, self.dt, self.n = model, probes, model.dt, 0
+        self.ncomp = NCOMP[fm.dim]
+        self.st = PlasticState(len(w), self.ncomp, model.groups) if any(g.kind != "elastic" for g in model.groups) \
+            else None
+        self.u, self.v = np.zeros(fm.n_dofs), model.v0.copy()
+        self.vh = self.v.copy()
+        self.du = np.zeros_like(self.u)
+        self.sigma = np.zeros((len(w), self.ncomp))
+        self.f_app_prev = np.zeros(fm.n_dofs)
+        self.m_free = model.m * (model.minv > 0)             # held nodes' mass belongs to the supports
+        self.energy = dict(kinetic=0.0, strain=0.0, dissipated=0.0, external=0.0, error=0.0)
+        self.series: dict[str, list[float]] = {k: [] for k in ENERGY_SERIES}
+        self.state = State(self.u, self.v, np.zeros_like(self.sigma), self.sigma, self.energy)
+
+    def step(self, record: bool) -> State | None:
+        """Advance from t_n to t_(n+1) (the module doc's update); return the state at t_n if `record`."""
+        model, dt, energy, n = self.model, self.dt, self.energy, self.n
+        t = n * dt
+        u, v, vh = self.u, self.v, self.vh
+        eps = (model.B @ u).reshape(-1, self.ncomp)
+        energy["dissipated"] += stress_update(model, eps, self.sigma, self.st)
+        fext = _external(model, t)
+        f_int = model.BT @ (model.w[:, None] * self.sigma).ravel()
+        f_app = np.where(model.fixed, f_int, fext)        # on held DOFs: loads + reactions = f_int
+        energy["external"] += 0.5 * float((f_app + self.f_app_prev) @ self.du)
+        a = (fext - f_int) * model.minv
+        if n > 0:
+            np.add(vh, 0.5 * dt * a, out=v)
+        for mo in model.motions:
+            v[mo.dofs] = mo.speed(t)
+        energy["kinetic"] = 0.5 * float(self.m_free @ (v * v))
+        eel = eps - self.st.eps_p if self.st is not None else eps
+        energy["strain"] = 0.5 * float(model.w @ np.einsum("qc,qc->q", self.sigma, eel))
+        energy["error"] = energy["kinetic"] + energy["strain"] + energy["dissipated"] - energy["external"]
+        for k in ENERGY_SERIES:
+            self.series[k].append(energy[k])
+        if not math.isfinite(energy["kinetic"] + energy["strain"] + energy["external"]):
+            bad = next(k for k, x in energy.items() if not math.isfinite(x))
+            raise Unstable(f"non-finite {bad} energy at step {n}, t = {t:.6g} s")
+        limit = compression_limit(model, self.sigma)
+        if limit:
+            raise Unstable(f"at step {n}, t = {t:.6g} s: {limit}")
+        state = None
+        if record:
+            self.state.eps, self.state.f_int, self.state.f_ext = eps, f_int, fext
+            state = self.state
+        np.add(v, 0.5 * dt * a, out=vh)
+        for mo in model.motions:
+            vh[mo.dofs] = (mo.displacement(t + dt) - mo.displacement(t)) / dt
+        np.multiply(vh, dt, out=self.du)
+        u += self.du
+        for mo in model.motions:
+            u[mo.dofs] = mo.displacement(t + dt)
+        self.f_app_prev = f_app
+        self.n += 1
+        return state
+
+    def steps(self, n: int) -> None:
+        for _ in range(n):
+            self.step(False)
+
+    def sample(self, state: State) -> np.ndarray:
+        """The probes' values at a recorded state (before u, v advance: read at once)."""
+        return np.array([f(state) for f in self.probes.values()], float)
+
+    def _arrays(self) -> dict[str, np.ndarray]:
+        out = {"u": self.u, "v": self.v, "vh": self.vh, "du": self.du, "sigma": self.sigma,
+               "f_app_prev": self.f_app_prev}
+        for name, val in (vars(self.st).items() if self.st is not None else ()):   # every material state array
+            if isinstance(val, np.ndarray):
+                out[f"material.{name}"] = val
+            elif isinstance(val, dict):
+                out |= {f"material.{name}.{k}": a for k, a in val.items()}
+        return out
+
+    def checkpoint(self) -> tuple[dict[str, np.ndarray], dict]:
+        arrays = self._arrays() | {f"series.{k}": np.asarray(v, float) for k, v in self.series.items()}
+        return arrays, {"n": self.n, "dt": self.dt, "energy": self.energy}
+
+    def restore(self, arrays, meta) -> None:
+        live = self._arrays()
+        check_shapes(arrays, live)
+        if meta["dt"] != self.dt or any(len(arrays[f"series.{k}"]) != meta["n"] for k in ENERGY_SERIES):
+            raise ValueError("the checkpoint's time step or energy series do not fit this run")
+        for k, a in live.items():
+            if k == "f_app_prev":
+                continue
+            a[...] = arrays[k]
+        self.f_app_prev = arrays["f_app_prev"].copy()
+        self.energy.update(meta["energy"])
+        self.series = {k: arrays[f"series.{k}"].tolist() for k in ENERGY_SERIES}
+        self.n = int(meta["n"])
 
 
 def _external(model: Model, t: float) -> np.ndarray:
@@ -280,14 +303,6 @@ def _external(model: Model, t: float) -> np.ndarray:
         if h != 0.0:
             f += h * vec
     return f
-
-
-def max_rel_error(wext: np.ndarray, err: np.ndarray) -> float:
-    """max |error| / W_ext over the steps after W_ext first reaches 1 % of its final value."""
-    if wext.size == 0 or wext[-1] <= 0:
-        return float("nan")
-    k = int(np.argmax(wext >= 0.01 * wext[-1]))
-    return float(np.max(np.abs(err[k:]) / wext[k:]))
 
 
 def _choices(scene: Scene, model: Model) -> dict:
@@ -304,49 +319,43 @@ def _choices(scene: Scene, model: Model) -> dict:
     return out
 
 
-def _simulate(scene: Scene, progress: bool, out_dir: Path | None, threads: int = 1) -> tuple:
+def _simulate(scene: Scene, out: Path | None = None, progress: bool = True, resume: bool = False,
+              threads: int = 1) -> Result:
+    """Run the FEM reference on the shared driver (`particle.driver`): `running` / `interrupted` /
+    `aborted` / `complete` summaries, SIGINT / SIGTERM, checkpoints every `output.checkpoint_every`
+    steps and `resume` from the last one, bit for bit."""
     t0 = time.perf_counter()
-    model = build_model(scene, threads)
+    model = build_model(scene, threads, resume)
     fm = model.fm
-    on_frame = None
-    if out_dir is not None:
-        write_summary(out_dir / "summary.json", {"status": "running", "reason": "the run has not finished",
-                                                 "solver": "fem", "scene": scene.title,
-                                                 "scene_digest": scene.digest()})
-    if out_dir is not None and scene.output.frames_every:
-        writer = FrameWriter(out_dir)
-        ctype, cells, A = subcells(fm)
+    tol = 1e-9 * max(max(b.size) for b in scene.bodies.values())
+    probes = build_probes(fm, scene.probes, model.B, model.w, operators.element_gradients(fm), tol, model.supports)
+    stepper = FemStepper(model, probes)
+    frame = None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        if scene.output.frames_every:
+            ctype, cells, A = subcells(fm)
+            st = stepper.st
 
-        def on_frame(t, state, st):
-            pd, cd = frame_data(fm, A, state.u, state.v, state.sigma, st.ebar if st is not None else None,
-                                st.damage if st is not None else None)
-            writer.write(t, fm.nodes, [(ctype, cells)], pd, cd)
+            def frame(state: State) -> tuple:
+                pd, cd = frame_data(fm, A, state.u, state.v, state.sigma, st.ebar if st is not None else None,
+                                    st.damage if st is not None else None)
+                return fm.nodes, [(ctype, cells)], pd, cd
     setup = time.perf_counter() - t0
     if progress:
         print(f"[fem] {fm.element}: {fm.n_nodes} nodes, {fm.n_elements} elements, dt = {model.dt:.4g} s, "
               f"{model.steps} steps (setup {setup:.2f} s)", file=sys.stderr, flush=True)
-    with np.errstate(over="ignore", invalid="ignore"), interruptible() as flag:   # non-finite values abort
-        t, columns, status, reason, n, hist, energy = _integrate(scene, model, progress, on_frame,
-                                                                lambda: flag["stop"])
+    with np.errstate(over="ignore", invalid="ignore"):              # non-finite values abort
+        run = drive(stepper, model.steps, scene, out, stepper.sample, len(probes), frame, resume, progress)
+    columns = {name: run.samples[:, k] for k, name in enumerate(probes)}
     units = {name: p.unit for name, p in scene.probes.items()}
-    wext = hist["external"]
-    summary: dict[str, Any] = {
-        "status": status, "reason": reason, "solver": "fem", "element": fm.element, "scene": scene.title,
-        "scene_digest": scene.digest(),
-        "counts": {"nodes": fm.n_nodes, "elements": fm.n_elements, "dofs": fm.n_dofs,
-                   "quadrature_points": len(model.w), "fixed_dofs": int(model.fixed.sum())},
-        "dt": model.dt, "steps": n, "t_end": n * model.dt,
-        "wall_time_s": time.perf_counter() - t0, "setup_time_s": setup,
-        "peak_memory_mb": peak_memory_mb(),
-        "probes": probe_peaks(t, columns, units),
-        "energy": {k: energy[k] for k in ("kinetic", "strain", "dissipated", "external")}
-                  | {"max_rel_error": max_rel_error(wext, hist["error"])},
-        "inertia_ratio": inertia_ratio(hist) if model.motions else None,
-        "choices": _choices(scene, model),
-    }
-    if progress and status != "complete":
-        print(f"[fem] {status}: {reason}", file=sys.stderr, flush=True)
-    return t, columns, units, summary
+    summary = run_summary(scene, run, model.dt, model.steps, setup, columns, units, stepper.series,
+                          bool(model.motions))
+    summary["wall_time_s"] += setup             # the FEM's wall time holds its set-up (studies count it once)
+    summary |= {"element": fm.element, "choices": _choices(scene, model),
+                "counts": {"nodes": fm.n_nodes, "elements": fm.n_elements, "dofs": fm.n_dofs,
+                           "quadrature_points": len(model.w), "fixed_dofs": int(model.fixed.sum())}}
+    return finish(out, Result(run.t, columns, units, summary))
 
 
 def simulate(scene: Scene, progress: bool = True, out_dir: Path | None = None, threads: int = 1
@@ -354,14 +363,8 @@ def simulate(scene: Scene, progress: bool = True, out_dir: Path | None = None, t
     """Run the FEM reference; returns (t, columns, units, summary). With `out_dir`, also writes
     history.csv, summary.json (`running` until the end; `interrupted` after SIGINT / SIGTERM) and
     frames.pvd + frames/*.vtu there. `threads` other than 1 is refused (the FEM is serial)."""
-    if out_dir is None:
-        return _simulate(scene, progress, None, threads)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t, columns, units, summary = _simulate(scene, progress, out_dir, threads)
-    write_history(out_dir / "history.csv", t, columns, units)
-    write_summary(out_dir / "summary.json", summary)
-    return t, columns, units, summary
+    r = _simulate(scene, None if out_dir is None else Path(out_dir), progress, False, threads)
+    return r.t, r.columns, r.units, r.summary
 
 
 def run(scene: Scene, out_dir: Path, progress: bool = True) -> dict:
@@ -369,9 +372,13 @@ def run(scene: Scene, out_dir: Path, progress: bool = True) -> dict:
     return simulate(scene, progress, out_dir)[3]
 
 
-def info(scene: Scene) -> dict:
-    """Sizes, dt and steps of the FEM model of a scene, without running it."""
+def info(scene: Scene, build_limit: int = 0) -> dict:
+    """Sizes, dt and steps of the FEM model of a scene, without running it (`build_limit`: unused, the
+    registry's signature)."""
     model = build_model(scene)
     return {"scene": scene.title, "method": "fem", "element": scene.solver.fem_element,
             "nodes": model.fm.n_nodes, "elements": model.fm.n_elements, "dofs": model.fm.n_dofs, "dt": model.dt,
             "steps": model.steps, "omega_max": model.omega_max}
+
+
+SOLVERS = {"fem": Solver(_simulate, info, capabilities.CAPABILITIES["fem"])}

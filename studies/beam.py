@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from particle.scene import Scene
-from reference_fem.residual import last_period, last_yield_time
-from reference_fem.series import Beam, euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
+from particle.residual import last_period, last_yield_time
+from particle.series import Beam, euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
 
 from .common import SCENES, Case, CaseResult
 
@@ -159,7 +159,7 @@ def row(res: CaseResult, refs: dict[str, Reference], keys: tuple[str, ...] = ())
 
 def free_vibration(res: CaseResult) -> tuple[float, float, float]:
     """(residual displacement [m], last free-vibration period [s], last yield [s]) by the shared definition of
-    reference_fem.residual: the last full period after the last yielding, or, where yielding goes on to the
+    particle.residual: the last full period after the last yielding, or, where yielding goes on to the
     end of the record, the last full period after the pulse. NaN if the record holds no full period."""
     t, y = deflection(res)
     h = res.history

@@ -81,7 +81,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
     if pl:
         finding += " " + _plastic(pl, out, quick, tables, figures)
         notes.append("Residual displacement (T2): the mean over the last full free-vibration period after the last "
-                     "yielding (reference_fem.residual); where yielding goes on to the end of the record (`last yield` "
+                     "yielding (particle.residual); where yielding goes on to the end of the record (`last yield` "
                      "near the end time), over the last full period after the pulse.")
     else:
         notes.append(f"The elasto-plastic half (Fig. 18, 19) waits for studies/scenes/{beam.PLASTIC}.")

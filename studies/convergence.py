@@ -28,7 +28,7 @@ from scipy.sparse.linalg import eigsh
 
 from particle.model import build_model
 from particle.scene import Scene, parse_scene
-from reference_fem.series import timoshenko_modes
+from particle.series import timoshenko_modes
 
 from . import beam, gci as gci_mod, lattice_beam
 from .common import Case, CaseResult, Results

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from reference_fem.series import Modes, first_peak, midspan_response, period, timoshenko_modes
+from particle.series import Modes, first_peak, midspan_response, period, timoshenko_modes
 
 from . import beam
 from .common import Case, CaseResult, Results, code_version

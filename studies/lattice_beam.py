@@ -1,6 +1,6 @@
 """The lattice-equivalent beam: the Timoshenko beam the particle lattice of a beam scene actually is.
 
-Derived from the scene and the particle positions (reference_fem.series solves it):
+Derived from the scene and the particle positions (particle.series solves it):
 
 - span L_eq: between the held particles (for a half model: twice the distance from the support
   particles to the symmetry plane), so the end support on the centres at D/2 gives L - D;
@@ -29,7 +29,7 @@ from particle.effective import lattice_moduli, stencil
 from particle.lattice import build_particles
 from particle.scene import Scene, Selection
 from particle.selection import select
-from reference_fem.series import Beam, Modes, midspan_response, timoshenko_modes
+from particle.series import Beam, Modes, midspan_response, timoshenko_modes
 
 from .beam import Measure, Reference, deflection_probe, measure
 

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reference_fem.series import Beam, euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
+from particle.series import Beam, euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "studies" / "scenes"

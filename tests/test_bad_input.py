@@ -278,11 +278,11 @@ def test_resume_and_out_must_agree_and_the_resume_folder_must_exist(tmp_path, ca
 @pytest.fixture
 def no_setup(monkeypatch):
     """Fail if the model is built: these refusals must come before set-up."""
-    import particle.run
+    import particle.solver_pm
 
     def refuse(*a, **k):
         raise AssertionError("the model was built before the input was refused")
-    monkeypatch.setattr(particle.run, "build_model", refuse)
+    monkeypatch.setattr(particle.solver_pm, "build_model", refuse)
 
 
 @pytest.mark.parametrize("make", ["file", "long", "under_file"])
@@ -344,11 +344,11 @@ def test_damaged_checkpoint_is_refused_by_name(tmp_path, capsys, damage):
 
 
 def test_interrupt_during_set_up_is_one_line_and_marks_the_summary(tmp_path, capsys, monkeypatch):
-    import particle.run
+    import particle.solver_pm
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(particle.run, "build_model", interrupted)
+    monkeypatch.setattr(particle.solver_pm, "build_model", interrupted)
     assert main(["run", str(T1), "--out", str(tmp_path), *SHORT]) == 130
     err = capsys.readouterr().err.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1 and "interrupted" in err

@@ -150,28 +150,28 @@ def test_interrupted_set_up_replaces_the_previous_runs_files(tmp_path, capsys, m
     assert main(["run", str(T1), "--out", str(out), "--set", "solver.t_end=2e-4", "--set", "output.frames_every=20",
                  "--set", "output.checkpoint_every=20", "--quiet"]) == 0
     assert (out / "frames.pvd").is_file() and (out / "history.csv").is_file() and (out / "checkpoint.npz").is_file()
-    import particle.run
+    import particle.solver_pm
 
     def interrupt(*a, **k):
         if how == "sigint":
             raise KeyboardInterrupt
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(5)
-    monkeypatch.setattr(particle.run, "build_model", interrupt)
+    monkeypatch.setattr(particle.solver_pm, "build_model", interrupt)
     assert main(["run", str(T1), "--out", str(out), *SHORT]) == 130
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
     assert not any((out / n).exists() for n in ("history.csv", "frames.pvd", "checkpoint.npz", "frames"))
 
 
 def test_the_running_summary_is_written_before_set_up(tmp_path, monkeypatch):
-    import particle.run
+    import particle.solver_pm
     out = tmp_path / "run"
     seen = {}
 
     def look(*a, **k):
         seen.update(json.loads((out / "summary.json").read_text()))
         raise KeyboardInterrupt
-    monkeypatch.setattr(particle.run, "build_model", look)
+    monkeypatch.setattr(particle.solver_pm, "build_model", look)
     assert main(["run", str(T1), "--out", str(out), *SHORT]) == 130
     assert seen["status"] == "running"
 
@@ -203,11 +203,11 @@ def test_info_at_1_28_million_particles_is_fast_and_states_the_estimates():
 
 @pytest.fixture
 def no_setup(monkeypatch):
-    import particle.run
+    import particle.solver_pm
 
     def refuse(*a, **k):
         raise AssertionError("the model was built")
-    monkeypatch.setattr(particle.run, "build_model", refuse)
+    monkeypatch.setattr(particle.solver_pm, "build_model", refuse)
 
 
 def test_a_scene_beyond_the_memory_is_refused_naming_the_estimate(tmp_path, capsys, no_setup):

@@ -13,8 +13,9 @@ from scipy.sparse.linalg import eigsh
 
 from particle.output import read_history
 from particle.scene import load_scene
-from reference_fem import operators, series
-from reference_fem.residual import up_crossings
+from particle import series
+from reference_fem import operators
+from particle.residual import up_crossings
 from reference_fem.solve import build_model, run, simulate
 
 SCENE = Path(__file__).resolve().parents[1] / "studies" / "scenes" / "steel_beam_elastic.toml"

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reference_fem.series import Beam, euler_bernoulli_modes
+from particle.series import Beam, euler_bernoulli_modes
 from studies.fem_convergence import spread_load
 
 pytestmark = pytest.mark.validation

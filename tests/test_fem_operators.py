@@ -13,7 +13,7 @@ from reference_fem import boundary, operators
 from reference_fem.mesh import build_mesh
 from reference_fem.plasticity import elastic_matrix
 from reference_fem.probes import State, build_probes
-from reference_fem.residual import residual_displacement
+from particle.residual import residual_displacement
 from reference_fem.solve import build_model, simulate
 
 SCENE = Path(__file__).resolve().parents[1] / "studies" / "scenes" / "steel_beam_elastic.toml"

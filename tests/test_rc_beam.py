@@ -6,7 +6,7 @@ import pytest
 
 from particle.run import simulate
 from particle.scene import load_scene
-from reference_fem.series import LayeredBeam, first_peak, midspan_response, period, timoshenko_modes
+from particle.series import LayeredBeam, first_peak, midspan_response, period, timoshenko_modes
 from conftest import SCENES
 
 T4 = SCENES / "rc_beam.toml"

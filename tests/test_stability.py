@@ -5,7 +5,7 @@ import pytest
 from particle.model import build_model
 from particle.run import simulate
 from particle.scene import load_scene, parse_scene
-from reference_fem.series import first_peak
+from particle.series import first_peak
 from conftest import SCENES, T1, block_scene
 
 pytestmark = pytest.mark.stability

@@ -6,8 +6,8 @@ import pytest
 
 from particle.run import simulate
 from particle.scene import load_scene
-from reference_fem.residual import last_yield_time, residual_displacement
-from reference_fem.series import first_peak
+from particle.residual import last_yield_time, residual_displacement
+from particle.series import first_peak
 from conftest import SCENES
 
 T2 = SCENES / "steel_beam_plastic.toml"

@@ -1,0 +1,206 @@
+"""The one time loop of every solver: stepping, records, frames, progress, interrupt, abort, checkpoint
+and resume, the `running` / `interrupted` / `aborted` / `complete` summaries.
+
+A solver supplies a stepper (the `Stepper` protocol below): its state advances from t_n to t_(n+1)
+in `step(record)` (returning the state at t_n when `record`, for the probes and frames) or in
+`steps(n)` (no records: the particle method runs them as one compiled call), raising `Unstable` when
+its energy check fails; `checkpoint()` / `restore()` give and take back every array and number the
+next step depends on, so a resumed run continues bit for bit. The driver records the state of every
+`output.history_every`-th step and of the last one (t_n = n dt, n = 0 .. N), writes frames every
+`output.frames_every` steps and a checkpoint every `output.checkpoint_every` steps, and turns a
+signal into `interrupted`, an `Unstable` into `aborted`.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Protocol
+
+import numpy as np
+
+from . import checkpoint as ck
+from .energy import energy_error, inertia_ratio
+from .output import FrameWriter, peak_memory_mb, probe_peaks, write_history, write_summary
+from .scene import Scene
+from .signals import interruptible
+
+BLOCK = 500        # longest run of steps between checks for a signal or a progress line
+
+
+class Unstable(RuntimeError):
+    """The run went unstable; the message names step, time and what failed."""
+
+
+class Stepper(Protocol):
+    """What a solver gives the driver. `n` is the step whose state is next (t_n = n dt)."""
+    n: int
+    dt: float
+
+    def step(self, record: bool) -> Any: ...
+
+    def steps(self, n: int) -> None: ...
+
+    def checkpoint(self) -> tuple[dict[str, np.ndarray], dict]: ...
+
+    def restore(self, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> None: ...
+
+
+@dataclass
+class Result:
+    """What a run returns: the recorded times [s], one column per scene probe (SI), their units, the
+    summary (as written to summary.json) and the solver's model (None for the FEM)."""
+    t: np.ndarray
+    columns: dict[str, np.ndarray]
+    units: dict[str, str]
+    summary: dict
+    model: Any = None
+
+
+@dataclass
+class Outcome:
+    """The driver's account of a time loop: status, reason, the records (times, sample rows) and times."""
+    status: str
+    reason: str | None
+    t: np.ndarray
+    samples: np.ndarray
+    steps_done: int
+    wall_time_s: float
+    output_time_s: dict = field(default_factory=dict)
+
+
+def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[Any], None],
+              stop: Callable[[], bool] = lambda: False, progress_every: float = 5.0, label: str = "",
+              checkpoint: Callable[[Stepper], None] | None = None, checkpoint_every: int = 0) -> str:
+    """Step through t_n, n = stepper.n .. n_steps; pass the state of every `every`-th step (and the
+    last) to `on_state`; call `checkpoint` every `checkpoint_every` steps; a progress line every
+    `progress_every` s (0: none). Return 'complete' or 'interrupted'."""
+    t0 = last = time.perf_counter()
+    start = stepper.n
+    while stepper.n <= n_steps:
+        if stop():
+            return "interrupted"
+        n = stepper.n
+        if n % every == 0 or n == n_steps:
+            on_state(stepper.step(True))
+        else:                           # up to the next record, checkpoint or block end: no callbacks between
+            nxt = min((n // every + 1) * every, n_steps, n + BLOCK,
+                      (n // checkpoint_every + 1) * checkpoint_every if checkpoint is not None else n_steps)
+            stepper.steps(nxt - n)
+        if checkpoint is not None and stepper.n % checkpoint_every == 0 and stepper.n <= n_steps:
+            checkpoint(stepper)
+        now = time.perf_counter()
+        if progress_every and now - last >= progress_every:
+            done = (stepper.n - start) / max(n_steps + 1 - start, 1)
+            eta = (now - t0) * (1 - done) / max(done, 1e-12)
+            print(f"{label}step {stepper.n}/{n_steps} t = {stepper.n * stepper.dt:.5g} s "
+                  f"({100 * done:.0f} %, {now - t0:.1f} s elapsed, ~{eta:.0f} s left)", file=sys.stderr, flush=True)
+            last = now
+    return "complete"
+
+
+def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample: Callable[[Any], np.ndarray],
+          n_samples: int, frame: Callable[[Any], tuple] | None = None, resume: bool = False,
+          progress: bool = True) -> Outcome:
+    """Run `stepper` to step `n_steps` under the scene's output settings.
+
+    sample(state) -> the row of numbers a record keeps; frame(state) -> the arguments after t of
+    `FrameWriter.write`. With `out`: frames, checkpoints (`output.checkpoint_every`, the stepper's
+    arrays plus the records so far) and a `running` summary before the first step; `resume` first
+    restores the last checkpoint of `out`."""
+    hist_every = scene.output.history_every
+    frame_every = scene.output.frames_every if out is not None and frame is not None else 0
+    frames = FrameWriter(out) if frame_every else None
+    every = math.gcd(hist_every, frame_every) if frame_every else hist_every
+    t_rec: list[float] = []
+    rows: list[np.ndarray] = []
+    output_time = {"sampling": 0.0, "writing": 0.0}
+
+    def on_state(state: Any) -> None:
+        t0 = time.perf_counter()
+        n = stepper.n - 1                                      # the step whose state this is
+        last = n == n_steps
+        t = n * stepper.dt
+        if n % hist_every == 0 or last:
+            t_rec.append(t)
+            rows.append(sample(state))
+        t1 = time.perf_counter()
+        if frames is not None and (n % frame_every == 0 or last):
+            frames.write(t, *frame(state))
+        output_time["sampling"] += t1 - t0
+        output_time["writing"] += time.perf_counter() - t1
+
+    def samples() -> np.ndarray:
+        return np.array(rows, float).reshape(len(rows), n_samples)
+
+    digest = scene.digest()
+    if resume:
+        def restore(arrays: dict, meta: dict) -> None:
+            state = {k[6:]: v for k, v in arrays.items() if k.startswith("state.")}
+            if arrays["rec.samples"].shape[1:] != (n_samples,):
+                raise ValueError(f"records have {arrays['rec.samples'].shape[1:]} samples, the run needs {n_samples}")
+            stepper.restore(state, meta["state"])
+            t_rec[:] = list(arrays["rec.t"])
+            rows[:] = list(arrays["rec.samples"])
+            if frames is not None:
+                frames.entries[:] = [tuple(f) for f in meta["frames"]]
+        ck.load(out, digest, restore)
+
+    def save(st: Stepper) -> None:
+        arrays, meta = st.checkpoint()
+        ck.save(out, {**{f"state.{k}": v for k, v in arrays.items()}, "rec.t": np.asarray(t_rec, float),
+                      "rec.samples": samples()},
+                {"state": meta, "frames": frames.entries if frames else []}, digest)
+
+    ck_every = scene.output.checkpoint_every if out is not None else 0
+    if out is not None:
+        write_summary(out / "summary.json", {"status": "running", "reason": "the run has not finished",
+                                             "solver": scene.solver.method, "scene": scene.title,
+                                             "scene_digest": digest})
+    status, reason = "complete", None
+    t_run = time.perf_counter()
+    with interruptible() as flag:
+        try:
+            status = run_steps(stepper, n_steps, every, on_state, lambda: flag["stop"],
+                               scene.output.progress_every if progress else 0.0,
+                               label=f"[{scene.solver.method}] ", checkpoint=save if ck_every else None,
+                               checkpoint_every=ck_every)
+            if status == "interrupted":
+                reason = f"interrupted by a signal at step {stepper.n} of {n_steps}"
+        except Unstable as exc:
+            status, reason = "aborted", str(exc)
+    wall = time.perf_counter() - t_run
+    if progress and status != "complete":
+        print(f"[{scene.solver.method}] {status}: {reason}", file=sys.stderr, flush=True)
+    return Outcome(status, reason, np.array(t_rec), samples(), stepper.n, wall, output_time)
+
+
+def summary(scene: Scene, run: Outcome, dt: float, n_steps: int, setup_time: float,
+            columns: Mapping[str, np.ndarray], units: Mapping[str, str],
+            energy: Mapping[str, Any], moving: bool) -> dict:
+    """The summary fields every solver writes: status, steps, times, memory, probe peaks, the final
+    energies with the balance error (`energy.energy_error` of `energy`, the energy series) and, with a
+    moving support, the inertia ratio."""
+    return {
+        "status": run.status, "reason": run.reason, "solver": scene.solver.method, "scene": scene.title,
+        "scene_digest": scene.digest(), "dt": dt, "steps": n_steps, "steps_done": run.steps_done,
+        "t_end": scene.solver.t_end, "setup_time_s": setup_time, "wall_time_s": run.wall_time_s,
+        "us_per_step": 1e6 * run.wall_time_s / max(run.steps_done, 1),
+        "output_time_s": {**run.output_time_s, "total": sum(run.output_time_s.values())},
+        "peak_memory_mb": peak_memory_mb(),
+        "probes": probe_peaks(run.t, columns, units),
+        "energy": {**{k: (float(energy[k][-1]) if len(energy[k]) else None)
+                      for k in ("kinetic", "strain", "dissipated", "external")},
+                   "max_rel_error": energy_error(energy)},
+        "inertia_ratio": inertia_ratio(energy) if moving else None,
+    }
+
+
+def finish(out: Path | None, result: Result) -> Result:
+    """Write history.csv and summary.json of a finished (or stopped) run to `out`, if given."""
+    if out is not None:
+        write_history(out / "history.csv", result.t, result.columns, result.units)
+        write_summary(out / "summary.json", result.summary)
+    return result
