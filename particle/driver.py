@@ -103,13 +103,15 @@ def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[An
 
 def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample: Callable[[Any], np.ndarray],
           n_samples: int, frame: Callable[[Any], tuple] | None = None, resume: bool = False,
-          progress: bool = True) -> Outcome:
+          progress: bool = True, solver: str | None = None) -> Outcome:
     """Run `stepper` to step `n_steps` under the scene's output settings.
 
     sample(state) -> the row of numbers a record keeps; frame(state) -> the arguments after t of
     `FrameWriter.write`. With `out`: frames, checkpoints (`output.checkpoint_every`, the stepper's
     arrays plus the records so far) and a `running` summary before the first step; `resume` first
-    restores the last checkpoint of `out`."""
+    restores the last checkpoint of `out`. `solver`: the name in summaries and progress lines
+    (default `solver.method`)."""
+    solver = solver or scene.solver.method
     hist_every = scene.output.history_every
     frame_every = scene.output.frames_every if out is not None and frame is not None else 0
     frames = FrameWriter(out) if frame_every else None
@@ -157,7 +159,7 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
     ck_every = scene.output.checkpoint_every if out is not None else 0
     if out is not None:
         write_summary(out / "summary.json", {"status": "running", "reason": "the run has not finished",
-                                             "solver": scene.solver.method, "scene": scene.title,
+                                             "solver": solver, "scene": scene.title,
                                              "scene_digest": digest})
     status, reason = "complete", None
     t_run = time.perf_counter()
@@ -165,7 +167,7 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
         try:
             status = run_steps(stepper, n_steps, every, on_state, lambda: flag["stop"],
                                scene.output.progress_every if progress else 0.0,
-                               label=f"[{scene.solver.method}] ", checkpoint=save if ck_every else None,
+                               label=f"[{solver}] ", checkpoint=save if ck_every else None,
                                checkpoint_every=ck_every)
             if status == "interrupted":
                 reason = f"interrupted by a signal at step {stepper.n} of {n_steps}"
@@ -173,18 +175,18 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
             status, reason = "aborted", str(exc)
     wall = time.perf_counter() - t_run
     if progress and status != "complete":
-        print(f"[{scene.solver.method}] {status}: {reason}", file=sys.stderr, flush=True)
+        print(f"[{solver}] {status}: {reason}", file=sys.stderr, flush=True)
     return Outcome(status, reason, np.array(t_rec), samples(), stepper.n, wall, output_time)
 
 
 def summary(scene: Scene, run: Outcome, dt: float, n_steps: int, setup_time: float,
             columns: Mapping[str, np.ndarray], units: Mapping[str, str],
-            energy: Mapping[str, Any], moving: bool) -> dict:
+            energy: Mapping[str, Any], moving: bool, solver: str | None = None) -> dict:
     """The summary fields every solver writes: status, steps, times, memory, probe peaks, the final
     energies with the balance error (`energy.energy_error` of `energy`, the energy series) and, with a
     moving support, the inertia ratio."""
     return {
-        "status": run.status, "reason": run.reason, "solver": scene.solver.method, "scene": scene.title,
+        "status": run.status, "reason": run.reason, "solver": solver or scene.solver.method, "scene": scene.title,
         "scene_digest": scene.digest(), "dt": dt, "steps": n_steps, "steps_done": run.steps_done,
         "t_end": scene.solver.t_end, "setup_time_s": setup_time, "wall_time_s": run.wall_time_s,
         "us_per_step": 1e6 * run.wall_time_s / max(run.steps_done, 1),

@@ -245,8 +245,8 @@ class FemStepper:
         if limit:
             raise Unstable(f"at step {n}, t = {t:.6g} s: {limit}")
         state = None
-        if record:
-            self.state.eps, self.state.f_int, self.state.f_ext = eps, f_int, fext
+        if record:                                        # u_n (the update below overwrites u in place)
+            self.state.u, self.state.eps, self.state.f_int, self.state.f_ext = u.copy(), eps, f_int, fext
             state = self.state
         np.add(v, 0.5 * dt * a, out=vh)
         for mo in model.motions:
@@ -264,7 +264,7 @@ class FemStepper:
             self.step(False)
 
     def sample(self, state: State) -> np.ndarray:
-        """The probes' values at a recorded state (before u, v advance: read at once)."""
+        """The probes' values at a recorded state (read before the next step: sigma, energies)."""
         return np.array([f(state) for f in self.probes.values()], float)
 
     def _arrays(self) -> dict[str, np.ndarray]:
@@ -346,11 +346,11 @@ def _simulate(scene: Scene, out: Path | None = None, progress: bool = True, resu
         print(f"[fem] {fm.element}: {fm.n_nodes} nodes, {fm.n_elements} elements, dt = {model.dt:.4g} s, "
               f"{model.steps} steps (setup {setup:.2f} s)", file=sys.stderr, flush=True)
     with np.errstate(over="ignore", invalid="ignore"):              # non-finite values abort
-        run = drive(stepper, model.steps, scene, out, stepper.sample, len(probes), frame, resume, progress)
+        run = drive(stepper, model.steps, scene, out, stepper.sample, len(probes), frame, resume, progress, "fem")
     columns = {name: run.samples[:, k] for k, name in enumerate(probes)}
     units = {name: p.unit for name, p in scene.probes.items()}
     summary = run_summary(scene, run, model.dt, model.steps, setup, columns, units, stepper.series,
-                          bool(model.motions))
+                          bool(model.motions), "fem")
     summary["wall_time_s"] += setup             # the FEM's wall time holds its set-up (studies count it once)
     summary |= {"element": fm.element, "choices": _choices(scene, model),
                 "counts": {"nodes": fm.n_nodes, "elements": fm.n_elements, "dofs": fm.n_dofs,

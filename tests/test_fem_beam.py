@@ -149,7 +149,8 @@ def test_run_writes_history_summary_and_frames(tmp_path):
                           "wall_time_s", "setup_time_s", "peak_memory_mb", "probes", "energy"}
     assert saved["counts"]["dofs"] == summary["counts"]["dofs"] == 2 * 81 * 11
     frames = sorted((tmp_path / "frames").glob("*.vtu"))
-    assert len(frames) == summary["steps"] // 40 + 1 and (tmp_path / "frames.pvd").is_file()
+    n = summary["steps"]                      # every 40th state and the last (the shared driver's rule)
+    assert len(frames) == n // 40 + 1 + (n % 40 != 0) and (tmp_path / "frames.pvd").is_file()
     m = meshio.read(frames[-1])
     assert len(m.cells[0].data) == 4 * 200 and m.points.shape == (81 * 11, 3)
     assert {"stress_xx", "stress_yy", "stress_xy", "von_mises", "eq_plastic_strain"} <= set(m.cell_data)

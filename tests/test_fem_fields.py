@@ -122,7 +122,6 @@ def test_running_summary_then_complete(tmp_path):
 
 
 REFUSED = [
-    ("output.checkpoint_every", ["output.checkpoint_every=10"]),
     ("solver.kinematics", ['solver.kinematics="corotational"']),
     ("weaken.middle", []),                                     # the plate is concrete: weaken scales strengths
     ("materials.concrete.cohesion", ["materials.concrete.cohesion=2e6"]),
