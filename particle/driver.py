@@ -201,8 +201,15 @@ def summary(scene: Scene, run: Outcome, dt: float, n_steps: int, setup_time: flo
 
 
 def finish(out: Path | None, result: Result) -> Result:
-    """Write history.csv and summary.json of a finished (or stopped) run to `out`, if given."""
+    """Write history.csv and summary.json of a finished (or stopped) run to `out`, if given; the time
+    spent on history.csv is added to the summary's `output_time_s` (writing, total)."""
     if out is not None:
+        t0 = time.perf_counter()
         write_history(out / "history.csv", result.t, result.columns, result.units)
+        spent = time.perf_counter() - t0
+        times = result.summary.get("output_time_s")
+        if times is not None:
+            times["writing"] += spent
+            times["total"] += spent
         write_summary(out / "summary.json", result.summary)
     return result
