@@ -106,7 +106,10 @@ class Capabilities:
             status, note = self.table.get(key, (REFUSED, "not declared in its capability table"))
             if status == REFUSED:
                 allowed = {"--threads": "allowed: 1", "--resume": "start the run again without --resume"}.get(
-                    key, "allowed: leave it out (or its default)")
+                    key, "allowed: leave it out")
+                section, _, name = key.partition(".")
+                if section in ("solver", "output"):
+                    allowed = f"allowed: {getattr(Solver() if section == 'solver' else Output(), name)!r} (the default)"
                 raise SceneError(field, value, f"{self.refusal}{': ' + note if note else ''}; {allowed}")
         if self.conditions is not None:
             self.conditions(scene, threads, resume)

@@ -10,6 +10,8 @@ dt = safety * 2 / omega_max of the constrained lumped system (Lanczos), safety <
 Moving supports: their held DOFs follow u = v R(t) (particle.ramp); their own mass belongs to the support
 (not in the kinetic energy). solver.elastic: every material elastic with its initial moduli.
 solver.mass_scaling: every density multiplied by it. What the FEM honours: capabilities.py.
+The loop over steps, records, frames, signals, checkpoints and resume is the shared driver
+(`particle.driver`); `FemStepper` is the FEM's side of its contract.
 """
 from __future__ import annotations
 
