@@ -69,15 +69,17 @@ def _main(argv: list[str] | None) -> int:
         print(json.dumps(info(scene), indent=2))
         return 0
     from .outdir import check_out
-    from .resources import check, estimate, warnings
+    from .resources import warnings
     from .run import check_threads, simulate
+    from .solvers import get
     check_out(args.resume or args.out, args.resume is not None, "--resume" if args.resume else "--out")
     check_threads(args.threads)
     check_capabilities(scene, args.threads, args.resume is not None)
     for w in warnings(scene):
         print(f"warning: {w}", file=sys.stderr)
-    if scene.solver.method != "fem":
-        check(estimate(scene), args.allow_large)
+    solver = get(scene.solver.method)
+    if solver.preflight is not None:
+        solver.preflight(scene, args.allow_large)
     out = args.resume or args.out
     res = simulate(scene, out, progress=not args.quiet, resume=args.resume is not None, threads=args.threads)
     s = res.summary

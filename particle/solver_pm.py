@@ -157,4 +157,10 @@ def info(scene: Scene, build_limit: int) -> dict:
             "warnings": est["warnings"] + notes, "choices": model.choices}
 
 
-SOLVERS = {"pm": Solver(simulate, info, PM), "dem": Solver(simulate, info, DEM)}
+def preflight(scene: Scene, allow_large: bool = False) -> None:
+    """Refuse a scene whose memory or step estimate (`resources.estimate`) exceeds the machine."""
+    from .resources import check, estimate
+    check(estimate(scene), allow_large)
+
+
+SOLVERS = {"pm": Solver(simulate, info, PM, preflight), "dem": Solver(simulate, info, DEM, preflight)}

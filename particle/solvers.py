@@ -27,10 +27,12 @@ REGISTRY: dict[str, str] = {
 @dataclass(frozen=True)
 class Solver:
     """simulate(scene, out, progress, resume, threads) runs a scene (writing to `out` if given);
-    info(scene, build_limit) sizes it without running; capabilities is its table."""
+    info(scene, build_limit) sizes it without running; capabilities is its table; preflight(scene,
+    allow_large), if given, refuses a run too large for the machine before anything is allocated."""
     simulate: Callable[[Scene, Path | None, bool, bool, int], Result]
     info: Callable[[Scene, int], dict]
     capabilities: Capabilities
+    preflight: Callable[[Scene, bool], None] | None = None
 
 
 def get(method: str) -> Solver:
