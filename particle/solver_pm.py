@@ -15,7 +15,6 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import driver
-from .solvers import Solver
 from .capabilities import HONOURED, KEYS, NOT_APPLICABLE, Capabilities
 from .checkpoint import check_shapes
 from .effective import effective_moduli, moduli_warnings
@@ -24,6 +23,7 @@ from .integrate import Stepper
 from .model import build_model
 from .probes import ENERGIES, ProbeSet
 from .scene import Probe, Scene, SceneError
+from .solvers import Solver
 from .timestep import stable_dt
 
 
