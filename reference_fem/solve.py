@@ -200,7 +200,8 @@ def compression_limit(model: Model, sigma: np.ndarray) -> str:
 class FemStepper:
     """The FEM's state under the driver's contract (`particle.driver.Stepper`): u_n, v_(n-1/2) (vh),
     the last increment du and applied forces f_app (for the trapezoidal external work), the material
-    state, the energy accumulators and the per-step energy series (for the balance error)."""
+    state (every array, dict of arrays and number of `PlasticState`), the energy accumulators and the
+    per-step energy series (for the balance error)."""
 
     def __init__(self, model: Model, probes: dict):
         fm, w = model.fm, model.w
@@ -279,13 +280,20 @@ class FemStepper:
                 out |= {f"material.{name}.{k}": a for k, a in val.items()}
         return out
 
+    def _scalars(self) -> dict[str, float]:
+        """The material state's plain numbers (a law may keep some besides its arrays)."""
+        return {k: v for k, v in (vars(self.st).items() if self.st is not None else ())
+                if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
     def checkpoint(self) -> tuple[dict[str, np.ndarray], dict]:
         arrays = self._arrays() | {f"series.{k}": np.asarray(v, float) for k, v in self.series.items()}
-        return arrays, {"n": self.n, "dt": self.dt, "energy": self.energy}
+        return arrays, {"n": self.n, "dt": self.dt, "energy": self.energy, "material": self._scalars()}
 
     def restore(self, arrays, meta) -> None:
         live = self._arrays()
         check_shapes(arrays, live)
+        if meta["material"].keys() != self._scalars().keys():
+            raise KeyError(f"material state {sorted(meta['material'])}, the run has {sorted(self._scalars())}")
         if meta["dt"] != self.dt or any(len(arrays[f"series.{k}"]) != meta["n"] for k in ENERGY_SERIES):
             raise ValueError("the checkpoint's time step or energy series do not fit this run")
         for k, a in live.items():
@@ -293,6 +301,8 @@ class FemStepper:
                 continue
             a[...] = arrays[k]
         self.f_app_prev = arrays["f_app_prev"].copy()
+        for k, v in meta["material"].items():
+            setattr(self.st, k, v)
         self.energy.update(meta["energy"])
         self.series = {k: arrays[f"series.{k}"].tolist() for k in ENERGY_SERIES}
         self.n = int(meta["n"])

@@ -38,3 +38,26 @@ def test_fem_killed_by_sigterm_resumes_bit_for_bit(tmp_path):
     a, b = (json.loads((d / "summary.json").read_text()) for d in (ref, cut))
     assert a["status"] == b["status"] == "complete"
     assert a["energy"] == b["energy"] and a["probes"] == b["probes"] and a["steps_done"] == b["steps_done"]
+
+
+@pytest.mark.verification
+@pytest.mark.parametrize("law", ["elastoplastic", "concrete"])
+def test_fem_resume_restores_the_material_state(tmp_path, law):
+    """Resumed from a checkpoint after yielding (J2) or cracking (crack-band damage) and unloading, the
+    FEM ends where the uninterrupted run ends, bit for bit (without the material state it does not:
+    checked by hand for both laws with the material arrays left out of `FemStepper.restore`)."""
+    from particle.run import simulate
+    from particle.scene import parse_scene
+    from test_capabilities import base_scene, chain, concrete, setter
+    raw = base_scene("fem")
+    chain(concrete(tensile_strength=4e6) if law == "concrete" else setter("materials.m.yield_stress", 2e7),
+          setter("output.checkpoint_every", 7), setter("solver.t_end", 4e-5),
+          setter("loads.p.history", {"kind": "triangle", "peak_time": 1e-5, "end_time": 2e-5}),   # unloads
+          setter("probes.d", {"kind": "energy", "component": "dissipated"}))(raw)
+    sc = parse_scene(raw)
+    full = simulate(sc, tmp_path / "full", progress=False)
+    simulate(sc, tmp_path / "cut", progress=False)
+    again = simulate(sc, tmp_path / "cut", progress=False, resume=True)      # from the last checkpoint
+    assert full.columns["d"][-1] > 0 and full.summary["steps"] % 7 != 0
+    assert (tmp_path / "cut" / "history.csv").read_bytes() == (tmp_path / "full" / "history.csv").read_bytes()
+    assert again.summary["energy"] == full.summary["energy"]
