@@ -1,4 +1,5 @@
-"""Command line: `particle run SCENE --out DIR [--set k=v ...] [--solver pm|dem|fem]`, `particle info SCENE`.
+"""Command line: `particle run SCENE --out DIR [--set k=v ...] [--solver pm|dem|fem]`, `particle info SCENE`,
+`particle capabilities --solver NAME`.
 
 Input problems (a SceneError, an OSError such as an unreadable file or folder) and interruptions end
 with one line on stderr (exit 2, or 130 for a signal), never a traceback; everything about the scene,
@@ -35,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
             p.add_argument("--allow-large", action="store_true",
                            help="run even if the estimated memory exceeds the available memory or the step "
                                 "count exceeds 1e9")
+    caps = sub.add_parser("capabilities", help="print a solver's capability table (what it honours or refuses)")
+    caps.add_argument("--solver", choices=tuple(REGISTRY), default="pm")
     return ap
 
 
@@ -60,6 +63,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
+    if args.command == "capabilities":
+        from .solvers import get
+        print(get(args.solver).capabilities.markdown())
+        return 0
     from .scene import load_scene
     overrides = list(args.set) + ([f'solver.method="{args.solver}"'] if args.solver else [])
     if args.command == "run":

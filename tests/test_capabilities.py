@@ -178,6 +178,13 @@ def same(a, b) -> bool:
             and all(np.array_equal(a.columns[k], b.columns[k]) for k in a.columns))
 
 
+def test_the_command_line_prints_a_solver_table(capsys):
+    from particle.cli import main
+    assert main(["capabilities", "--solver", "fem"]) == 0
+    out = capsys.readouterr().out
+    assert "| `solver.kinematics` | refused | small strain only |" in out and out.count("\n| `") == len(KEYS)
+
+
 def test_every_schema_key_has_a_variation():
     """A field added to the schema without a case here fails: the table below is generated from KEYS."""
     assert set(VARIATIONS) == set(KEYS)
