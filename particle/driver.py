@@ -35,7 +35,8 @@ class Unstable(RuntimeError):
 
 
 class Stepper(Protocol):
-    """What a solver gives the driver. `n` is the step whose state is next (t_n = n dt)."""
+    """What a solver gives the driver. `n` is the step whose state is next (t_n = n dt); `step`
+    advances it by one (returning the state at t_n if `record`), `steps(k)` by k."""
     n: int
     dt: float
 
