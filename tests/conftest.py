@@ -9,7 +9,7 @@ import pytest
 from studies.beam import beam_of
 
 from particle.scene import load_scene
-from reference_fem.series import euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
+from particle.series import euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "studies" / "scenes"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import T1_BEAM
-from reference_fem.series import euler_bernoulli_modes
+from particle.series import euler_bernoulli_modes
 from studies.fem_convergence import spread_load
 
 pytestmark = pytest.mark.validation
