@@ -231,7 +231,7 @@ def test_a_step_count_beyond_1e9_is_refused_and_absurd_values_warned(tmp_path, c
 
 def test_allow_large_lifts_the_refusal():
     est = {"memory_estimate_mb": 1e9, "available_memory_mb": 1.0, "steps_estimate": 10 ** 12, "particles": 1,
-           "size_field": "bodies.b.spacing", "dt_estimate": 1e-9}
+           "size_field": "bodies.b.spacing", "size_label": "1 particles", "dt_estimate": 1e-9}
     with pytest.raises(SceneError):
         check(est)
     check(est, allow_large=True)
