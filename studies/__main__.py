@@ -53,7 +53,7 @@ def run_study(name: str, quick: bool, executor, cache_only: bool = False, progre
         return False
     isolated = getattr(mod, "ISOLATED", False)
     if cache_only:
-        executor = CacheOnly()
+        executor = executor if isinstance(executor, CacheOnly) else CacheOnly()
     elif isolated:
         warn(f"{name}: runs serially, one fresh process per case (no parallel jobs), for honest time and memory")
         executor = Pool(1, isolated=True)
@@ -79,6 +79,9 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--quick", action="store_true", help="reduced sweep (CI)")
         p.add_argument("--reports", help="reports folder (default: $STUDIES_REPORTS or reports/)")
         p.add_argument("--runs", help="runs and cache folder (default: $STUDIES_RUNS or runs/)")
+        if cmd == "report":
+            p.add_argument("--from-version", default="", help="comma-separated older code versions whose cached "
+                           "runs are accepted too (for runs a later change is known to leave unchanged)")
         if cmd == "run":
             p.add_argument("--jobs", type=int, default=1, help="local process pool of N workers (default: serial)")
             p.add_argument("--scheduler", help="Dask distributed scheduler address, tcp://HOST:PORT")
@@ -104,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     names = [n for n in STUDIES if n in names]
     cache_only = args.command == "report"
-    executor = None if cache_only else make_executor(args.jobs, args.scheduler)
+    executor = (CacheOnly([v for v in args.from_version.split(",") if v]) if cache_only
+                else make_executor(args.jobs, args.scheduler))
     t0 = time.perf_counter()
     try:
         for name in names:

@@ -16,7 +16,7 @@ import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -109,6 +109,12 @@ def code_version() -> str:
     return h.hexdigest()[:12]
 
 
+def run_versions(results: Mapping[str, "CaseResult | None"]) -> str:
+    """The code versions of the runs a report used (from their cache keys), as a sentence fragment."""
+    vs = sorted({r.key.rsplit("-", 1)[-1] for r in results.values() if r is not None})
+    return f"code version{'s' if len(vs) > 1 else ''} {', '.join(vs)} (hash of particle/ and reference_fem/)"
+
+
 def cache_key(scene: Scene, version: str) -> str:
     return f"{scene.digest()}-{version}"
 
@@ -196,8 +202,13 @@ class DaskScheduler:
 
 
 class CacheOnly:
-    """Run nothing: cases not in the cache are reported missing (`report` command)."""
+    """Run nothing: cases not in the cache are reported missing (`report` command). `versions`: older code
+    versions whose cached runs are accepted too, after the current one (`report --from-version`), for
+    runs a later code change is known to leave unchanged; the report names the versions it used."""
     label = "cache only"
+
+    def __init__(self, versions: Sequence[str] = ()):
+        self.versions = tuple(versions)
 
     def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
         for i in range(len(tasks)):
@@ -258,6 +269,11 @@ def run_cases(study: str, cases: Sequence[Case], executor, isolated: bool = Fals
         key = cache_key(scene, version)
         frames_dir = runs_root() / study / case.name if case.frames else None
         hit = _read_cache(cache / key, case, scene, key, isolated)
+        for old in getattr(executor, "versions", ()) if hit is None else ():
+            old_key = cache_key(scene, old)
+            hit = _read_cache(cache / old_key, case, scene, old_key, isolated)
+            if hit is not None:
+                break
         if hit is not None and (frames_dir is None or _frames_ok(frames_dir, key)):
             results[case.name] = hit
             log(f"[{len(results)}/{n}] {study}/{case.name}: cached ({hit.cost_s:.1f} s when run)")

@@ -16,7 +16,7 @@ import pandas as pd
 from particle.series import Modes, first_peak, midspan_response, period, timoshenko_modes
 
 from . import beam
-from .common import Case, CaseResult, Results, code_version
+from .common import Case, CaseResult, Results, run_versions
 from .gci import verdict
 from .report import fmt, history_figure, signed, write_readme, write_table
 
@@ -222,7 +222,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
                  "of Eca & Hoekstra 2014 for oscillatory or anomalous convergence), or the spread alone where the "
                  "differences are at the resolution of the measure. The period is the spacing of the "
                  "maxima after the pulse (one interval within 40 ms).")
-    notes.append(f"Runs made with code version {code_version()} (hash of particle/ and reference_fem/).")
+    notes.append(f"Runs made with {run_versions(results)}.")
     curves = [dict(t=r.history["t"], y=_signal(r, "axis_v"), label=f"{r.case.meta['element']} h = {fmt(_h_mm(r))} mm",
                    lw=1) for r in grid]
     ts = np.linspace(0.0, scene.solver.t_end, 4001)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import beam
-from .common import Case, CaseResult, Results, code_version
+from .common import Case, CaseResult, Results, run_versions
 from .report import fmt, history_figure, signed, write_readme, write_table
 
 NAME = "rate_effects"
@@ -140,6 +140,6 @@ def report(results: Results, out: Path, quick: bool) -> None:
              "increment (viscoplastic overstress), so the two rate laws agree in steady plastic flow only.",
              "Grid uncertainty = |change between the two finest grids| of each method (n/a in the quick sweep: one grid); "
              "no observed order is claimed (two grids).",
-             f"Runs made with code version {code_version()} (hash of particle/ and reference_fem/)."]
+             f"Runs made with {run_versions(results)}."]
     write_readme(out, NAME, TITLE, finding, quick, tables=("table", "runs"), figures=["fig_rate_effects.png"],
                  notes=notes, headline=parts[0] + ".")

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from . import beam, mesh_dependence, rc_beam, timestep
-from .common import Case, CaseResult, Results, code_version
+from .common import Case, CaseResult, Results, run_versions
 from .gci import FS, spread, verdict
 from .report import fmt, save, signed, write_readme, write_table
 
@@ -230,7 +230,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
              "the FEM's is 'unknown' where it has a single mesh.",
              "T3 dissipated energy and opening at the peak localise in one row of springs, so they are not expected "
              "to converge with the grid (see mesh_dependence); their spread is the mesh dependence itself.",
-             f"Runs made with code version {code_version()} (hash of particle/ and reference_fem/)."]
+             f"Runs made with {run_versions(results)}."]
     write_readme(out, NAME, TITLE, finding, quick, tables=("uncertainty", "comparisons"),
                  figures=["fig_uncertainty.png"], notes=notes)
 

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from . import beam, rc_beam
-from .common import Case, CaseResult, Results, code_version
+from .common import Case, CaseResult, Results, run_versions
 from .gci import gci
 from .report import fmt, save, signed, write_readme, write_table
 
@@ -104,7 +104,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
     notes = ["dt = safety x 2/omega_max (the run's `dt_crit`), rounded so that t_end is a whole number of steps. "
              "Observed order in dt and a GCI (h = dt) only where dt, dt/2, dt/4 converge monotonically with order in "
              "[0.5, 6]; elsewhere the dt spread is the uncertainty. Leapfrog is second order for the elastic T1.",
-             f"Runs made with code version {code_version()} (hash of particle/ and reference_fem/)."]
+             f"Runs made with {run_versions(results)}."]
     write_readme(out, NAME, TITLE, finding, quick, tables=("table", "sweep"), figures=["fig_timestep.png"], notes=notes)
 
 
