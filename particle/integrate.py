@@ -78,12 +78,12 @@ class Stepper:
                 self.step(False)
             return
         g = m.groups[0]
-        run = kernels.bond_kernel(g.law.code, m.corotational, m.threaded(g), store=False)
+        run, args = m.force_kernel(0, g, m.corotational, store=False)
         factors = np.array([[h((self.n + s) * self.dt) for h in m.loads.history] for s in range(n)],
                            float).reshape(n, len(m.loads.history))
         done, self.external, kinetic, strain, dissipated, self.scale, bad = run(
             n, self.n, self.U, self.V, self.F, self.inv, self.free, self.dt, self.load_dofs, self.base, factors,
-            self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external, *g.args(), m.area, g.par, g.st,
+            self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external, *args, m.area, g.par, g.st,
             g.sn, g.tau)
         self.n += done - 1
         if bad:

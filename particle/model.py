@@ -8,9 +8,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import kernels, perturb
+from . import grid_kernel, kernels, perturb
 from .bonds import Bonds, build_bonds
 from .crossing import bonds_cut_by_line
+from .grid import Grid, GridGroup, structure
 from .lattice import Particles, build_particles
 from .materials import LAWS, SOFTENING_COLUMN, STRENGTH_COLUMNS, Law, pair_params
 from .ramp import ramp_rate
@@ -89,10 +90,40 @@ class Model:
     threads: int = 1
     parallel_min_bonds: int = PARALLEL_MIN_BONDS
     moving: MovingDofs = None
+    kernel: str = "bond_list"         # "structured" (`grid`) or "bond_list"; see `use_kernel`
+    kernel_reason: str = ""           # why the structured kernel does not apply ("" if it runs)
+    grid: Grid | None = None
+    grid_groups: list[GridGroup] | None = None
 
     def __post_init__(self):
         if self.moving is None:
             self.moving = MovingDofs(np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+
+    def use_kernel(self, kind: str = "structured") -> None:
+        """Run the bond forces on the structured lattice (`particle.grid`) where the model allows it,
+        else (or with kind = "bond_list") on the bond list; record the choice and the reason for a
+        fall-back in `choices`. Both give the same forces to round-off."""
+        if kind not in ("structured", "bond_list"):
+            raise ValueError(f"kernel = {kind!r}: one of structured, bond_list")
+        reason = "bond_list requested" if kind == "bond_list" else ""
+        unknown = [g.law.name for g in self.groups if not grid_kernel.known(g.law.code)]
+        if not reason and unknown:
+            reason = f"spring law {unknown[0]} has no structured kernel"
+        grid = groups = None
+        if not reason:
+            grid, groups, reason = structure(self)
+        self.kernel = "bond_list" if reason else "structured"
+        self.kernel_reason, self.grid, self.grid_groups = reason, grid, groups
+        self.choices["kernel"] = self.kernel
+        self.choices["kernel_fallback_reason"] = reason or None
+
+    def force_kernel(self, k: int, g: BondGroup, corotational: bool, store: bool):
+        """(compiled kernel, its arguments after the step arguments up to A) for group k, whose bonds
+        (or an elastic copy of them, `elastic_copy_groups`) are g."""
+        if self.kernel == "structured":
+            run = grid_kernel.grid_kernel(g.law.code, corotational, self.threaded(g), store)
+            return run, (*self.grid_groups[k].args(self.grid), *g.args()[4:])
+        return kernels.bond_kernel(g.law.code, corotational, self.threaded(g), store), g.args()
 
     def set_threads(self, n: int) -> None:
         """Run the bond kernels of groups with at least `parallel_min_bonds` bonds on n threads (1 =
@@ -116,9 +147,9 @@ class Model:
         corot = self.corotational if corotational is None else corotational
         stored = dissipated = 0.0
         idle = _idle_step_args(F)
-        for g in self.groups if groups is None else groups:
-            run = kernels.bond_kernel(g.law.code, corot, self.threaded(g), store)
-            out = run(0, 0, U, *idle, *g.args(), self.area, g.par, g.st, g.sn, g.tau)
+        for k, g in enumerate(self.groups if groups is None else groups):
+            run, args = self.force_kernel(k, g, corot, store)
+            out = run(0, 0, U, *idle, *args, self.area, g.par, g.st, g.sn, g.tau)
             stored += out[3]
             dissipated += out[4]
         return stored, dissipated
@@ -193,8 +224,10 @@ def build_model(scene: Scene) -> Model:
                    "by the boundary treatment",
         "crack_band_width_m": b.band_width,
     }
-    return Model(scene, p, b, groups, fixed, loads, v0, p.spacing * p.thickness,
-                 sol.kinematics == "corotational", choices, moving=moving_dofs)
+    model = Model(scene, p, b, groups, fixed, loads, v0, p.spacing * p.thickness,
+                  sol.kinematics == "corotational", choices, moving=moving_dofs)
+    model.use_kernel("structured")
+    return model
 
 
 def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:

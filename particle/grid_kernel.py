@@ -1,0 +1,204 @@
+"""Compiled structured-lattice kernel: the bond forces of one group from its lattice slots (`grid`).
+
+Per bond of offset o from site k to j = k + s_o (e = e_o, t = (-e_y, e_x), r = r_o), the same
+strains, spring law and forces as `kernels._bond_kernel`:
+
+    du = U[j] - U[k],  eps = du.e / r,  gam = du.t / r - (theta_k + theta_j) / 2      (small)
+    f = (N e + S t, (r/2) S),  N = A sigma(eps),  S = A tau(gam)
+    F_k += c_k w_o f,  F_j += c_j w_o (-f_x, -f_y, f_m)
+
+Laws without state (elastic) run in gather form: every site sums c_k w_o f over all 2H offsets, each
+bond evaluated from both ends (the two evaluations are equal bit for bit: du, e and t change sign
+together), so a site writes only its own F and the loop over sites is a straight gather over
+contiguous rows. Laws with state evaluate each bond once (half offsets), storing its force in
+`buf`, then gather F from `buf` in a second pass. Both passes run over blocks of sites, in parallel
+when threaded, and sum every F entry in the same order whatever the thread count. Image bonds run
+after as a bond list (acting on their real particle only).
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numba as nb
+import numpy as np
+
+from . import materials, perturb
+from .grid import BLOCK
+from .kernels import _LAW_STAMP, advance, energy_check, energy_scale, external_forces
+
+STATELESS = (materials.ELASTIC,)     # laws the gather form may evaluate twice per bond
+
+
+def known(law_code: int) -> bool:
+    """Whether the structured kernel implements this law (else the model uses the bond list)."""
+    return law_code in (materials.ELASTIC, materials.PLASTIC, materials.CONCRETE, materials.CONCRETE_EXP)
+
+
+def grid_kernel(law_code: int, corotational: bool = False, parallel: bool = False, store: bool = True):
+    """The compiled kernel of `_grid_kernel` with the model's moment arm (r0/2, or the test hook's)."""
+    return _grid_kernel(law_code, corotational, parallel, store, perturb.factor("moment_arm"))
+
+
+@functools.lru_cache(maxsize=None)
+def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool, arm_factor: float):
+    """run(n, n0, <step arguments of kernels._bond_kernel>, lo, hi, shift, gex, gey, gr0, gw, c, code, bond,
+    images, buf, <group bond arrays>, A, par, st, sn, tau) -> (steps done, external work, kinetic, strain,
+    dissipated, scale, bad), the contract of `kernels._bond_kernel` (n = 0: one force call added into F)."""
+    elastic, plastic = law_code == materials.ELASTIC, law_code == materials.PLASTIC
+    expo = law_code == materials.CONCRETE_EXP
+    gather = law_code in STATELESS
+    corot, threaded, keep = bool(corotational), bool(parallel), bool(store)
+    half = float(arm_factor)
+    stamp = _LAW_STAMP
+    block = BLOCK
+
+    @nb.njit(inline="always", error_model="numpy")
+    def law(b, p, eps, gam, par, st):
+        """The spring law (the one place it is called): stresses and energy densities."""
+        if elastic:
+            s_n, s_t = materials.elastic_stress(b, p, eps, gam, par, st)
+            e_s, e_d = materials.elastic_energy(b, p, eps, gam, s_n, s_t, par, st)
+        elif plastic:
+            s_n, s_t = materials.plastic_stress(b, p, eps, gam, par, st)
+            e_s, e_d = materials.plastic_energy(b, p, eps, gam, s_n, s_t, par, st)
+        else:
+            s_n, s_t = materials.concrete_stress(b, p, eps, gam, par, st, expo)
+            e_s, e_d = materials.concrete_energy(b, p, eps, gam, s_n, s_t, par, st, expo)
+        return s_n, s_t, e_s, e_d
+
+    @nb.njit(inline="always", error_model="numpy")
+    def bond_force(U, k, j, sgx, sgy, sgr, exb, eyb, r, b, p, A, par, st):
+        """(fx, fy, m, sn, tau, stored, dissipated density) of the bond k -> s U[j]."""
+        dux = sgx * U[j, 0] - U[k, 0]
+        duy = sgy * U[j, 1] - U[k, 1]
+        rot = 0.5 * (U[k, 2] + sgr * U[j, 2])
+        if corot:
+            dx, dy = r * exb + dux, r * eyb + duy
+            l = math.sqrt(dx * dx + dy * dy)
+            eps = (l - r) / r
+            gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
+            nx, ny, arm = dx / l, dy / l, r / l
+        else:
+            inv_r = 1.0 / r
+            eps = (dux * exb + duy * eyb) * inv_r
+            gam = (duy * exb - dux * eyb) * inv_r - rot
+            nx, ny, arm = exb, eyb, 1.0
+        s_n, s_t, e_s, e_d = law(b, p, eps, gam, par, st)
+        N, S = A * s_n, A * s_t * arm
+        return N * nx - S * ny, N * ny + S * nx, half * r * A * s_t, s_n, s_t, e_s, e_d
+
+    @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
+    def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
+            lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images, buf,
+            bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
+        S = U.shape[0]
+        H = shift.shape[0] // 2
+        nblk = (hi - lo + block - 1) // block + 0 * len(stamp)     # stamp: a cell (see kernels)
+        kinetic = stored = dissipated = 0.0
+        Ff, Uf = F.reshape(-1), U.reshape(-1)
+        for step in range(max(n, 1)):
+            if n > 0:
+                F[:] = 0.0
+            es = np.zeros(nblk + 1)
+            ed = np.zeros(nblk + 1)
+            if gather:
+                for q in nb.prange(nblk):
+                    k0 = lo + q * block
+                    k1 = min(hi, k0 + block)
+                    e_stored = 0.0
+                    e_dissipated = 0.0
+                    for o in range(2 * H):
+                        s, w = shift[o], gw[o]
+                        exb, eyb, r = gex[o], gey[o], gr0[o]
+                        for k in range(max(k0, -s), min(k1, S - s)):
+                            cd = code[o, k]
+                            p = cd - 1 if cd > 0 else 0
+                            fx, fy, m, s_n, s_t, e_s, e_d = bond_force(U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
+                                                                       k, p, A, par, st)
+                            kk = c[k] * w if cd > 0 else 0.0
+                            if keep and cd > 0:
+                                sn[bond[o, k]] = s_n
+                                tau[bond[o, k]] = s_t
+                            vol = 0.5 * A * r * kk
+                            e_stored += e_s * vol
+                            e_dissipated += e_d * vol
+                            F[k, 0] += kk * fx
+                            F[k, 1] += kk * fy
+                            F[k, 2] += kk * m
+                    es[q] = e_stored
+                    ed[q] = e_dissipated
+            else:
+                for q in nb.prange(nblk):           # pass 1: each bond once, its force into buf
+                    k0 = lo + q * block
+                    k1 = min(hi, k0 + block)
+                    e_stored = 0.0
+                    e_dissipated = 0.0
+                    for o in range(H):
+                        s, w = shift[o], gw[o]
+                        exb, eyb, r = gex[o], gey[o], gr0[o]
+                        for k in range(max(k0, -s), min(k1, S - s)):
+                            b = bond[o, k]
+                            if b < 0:
+                                continue
+                            fx, fy, m, s_n, s_t, e_s, e_d = bond_force(U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
+                                                                       b, code[o, k] - 1, A, par, st)
+                            if keep:
+                                sn[b] = s_n
+                                tau[b] = s_t
+                            vol = 0.5 * A * r * (c[k] * w + c[k + s] * w)
+                            e_stored += e_s * vol
+                            e_dissipated += e_d * vol
+                            buf[o, k, 0] = fx
+                            buf[o, k, 1] = fy
+                            buf[o, k, 2] = m
+                    es[q] = e_stored
+                    ed[q] = e_dissipated
+                for q in nb.prange(nblk):           # pass 2: every site gathers its bonds' forces
+                    k0 = lo + q * block
+                    k1 = min(hi, k0 + block)
+                    for o in range(H):
+                        s, w = shift[o], gw[o]
+                        for k in range(max(k0, -s), min(k1, S - s)):
+                            kk = c[k] * w if code[o, k] > 0 else 0.0
+                            F[k, 0] += kk * buf[o, k, 0]
+                            F[k, 1] += kk * buf[o, k, 1]
+                            F[k, 2] += kk * buf[o, k, 2]
+                        for k in range(max(k0, s), k1):
+                            kk = c[k] * w if code[o + H, k] > 0 else 0.0
+                            F[k, 0] -= kk * buf[o, k - s, 0]
+                            F[k, 1] -= kk * buf[o, k - s, 1]
+                            F[k, 2] += kk * buf[o, k - s, 2]
+            e_stored = 0.0
+            e_dissipated = 0.0
+            for q in range(images.shape[0]):        # image bonds: the bond list (kj = 0: on i only)
+                b = images[q]
+                i, j = bi[b], bj[b]
+                fx, fy, m, s_n, s_t, e_s, e_d = bond_force(U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b],
+                                                           b, pid[b], A, par, st)
+                if keep:
+                    sn[b] = s_n
+                    tau[b] = s_t
+                vol = 0.5 * A * r0[b] * (ki[b] + kj[b])
+                e_stored += e_s * vol
+                e_dissipated += e_d * vol
+                F[i, 0] += ki[b] * fx
+                F[i, 1] += ki[b] * fy
+                F[i, 2] += ki[b] * m
+                F[j, 0] -= kj[b] * sx[b] * fx
+                F[j, 1] -= kj[b] * sy[b] * fy
+                F[j, 2] += kj[b] * sr[b] * m
+            es[nblk] = e_stored
+            ed[nblk] = e_dissipated
+            stored, dissipated = es.sum(), ed.sum()
+            if n == 0:
+                break
+            external += external_forces(Ff, Uf, dofs, base, factors[step], moving_pos, f_prev, u_prev)
+            kinetic = advance(U, V, F, inv, free, dt, n0 + step == 0)
+            total = kinetic + stored + dissipated
+            scale = energy_scale(n0 + step, total, scale, dofs, f_prev, inv, free, dt)
+            bad = energy_check(n0 + step, total, external, scale)
+            if bad:
+                return step + 1, external, kinetic, stored, dissipated, scale, bad
+        return n, external, kinetic, stored, dissipated, scale, 0
+    return run
