@@ -35,6 +35,78 @@ def known(law_code: int) -> bool:
     return law_code in (materials.ELASTIC, materials.PLASTIC, materials.CONCRETE, materials.CONCRETE_EXP)
 
 
+@nb.njit(inline="always", error_model="numpy")
+def _law(code, b, p, eps, gam, par, st):
+    """The spring law of `code` (the one place the structured kernel calls it): stresses, energy densities."""
+    if code == materials.ELASTIC:
+        s_n, s_t = materials.elastic_stress(b, p, eps, gam, par, st)
+        e_s, e_d = materials.elastic_energy(b, p, eps, gam, s_n, s_t, par, st)
+    elif code == materials.PLASTIC:
+        s_n, s_t = materials.plastic_stress(b, p, eps, gam, par, st)
+        e_s, e_d = materials.plastic_energy(b, p, eps, gam, s_n, s_t, par, st)
+    else:
+        expo = code == materials.CONCRETE_EXP
+        s_n, s_t = materials.concrete_stress(b, p, eps, gam, par, st, expo)
+        e_s, e_d = materials.concrete_energy(b, p, eps, gam, s_n, s_t, par, st, expo)
+    return s_n, s_t, e_s, e_d
+
+
+@nb.njit(inline="always", error_model="numpy")
+def _strain(corot, dux, duy, rot, exb, eyb, r):
+    """(eps, gam, force axes nx, ny, shear arm factor) of a bond (module docstring; corotational: the
+    current bond frame)."""
+    if corot:
+        dx, dy = r * exb + dux, r * eyb + duy
+        l = math.sqrt(dx * dx + dy * dy)
+        return (l - r) / r, math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot, dx / l, dy / l, r / l
+    inv_r = 1.0 / r
+    return (dux * exb + duy * eyb) * inv_r, (duy * exb - dux * eyb) * inv_r - rot, exb, eyb, 1.0
+
+
+@nb.njit(inline="always", error_model="numpy")
+def _bond_force(code, corot, half, U, k, j, sgx, sgy, sgr, exb, eyb, r, b, p, A, par, st):
+    """(fx, fy, m, sn, tau, stored, dissipated density) of the bond k -> s U[j]."""
+    dux = sgx * U[j, 0] - U[k, 0]
+    duy = sgy * U[j, 1] - U[k, 1]
+    rot = 0.5 * (U[k, 2] + sgr * U[j, 2])
+    eps, gam, nx, ny, arm = _strain(corot, dux, duy, rot, exb, eyb, r)
+    s_n, s_t, e_s, e_d = _law(code, b, p, eps, gam, par, st)
+    N, S = A * s_n, A * s_t * arm
+    return N * nx - S * ny, N * ny + S * nx, half * r * A * s_t, s_n, s_t, e_s, e_d
+
+
+def _make_slots(uniform: bool, corot: bool, keep: bool):
+    """The gather form over one offset's contiguous run of sites for a stateless law, its flags bound
+    at compile time (a separate function, so that the loop vectorises): rows k (uxk...) and k + s
+    (uxj...), slot codes cds, factors c_k; adds c_k w_o f and the stored energy into ax, ay, am, ae."""
+    @nb.njit(cache=True, nogil=True, error_model="numpy")
+    def slots(uxk, uyk, utk, uxj, uyj, utj, cds, cks, bd, ax, ay, am, ae, w, exb, eyb, r, half, A, par, st, sn, tau):
+        for t in range(np.uint64(cds.shape[0])):      # unsigned: no wrap-around test per access
+            cd = cds[t]
+            if uniform:
+                p = np.uint64(0)
+            else:
+                p = np.uint64(cd - 1) if cd > 0 else np.uint64(0)
+            eps, gam, nx, ny, arm = _strain(corot, uxj[t] - uxk[t], uyj[t] - uyk[t], 0.5 * (utk[t] + utj[t]),
+                                            exb, eyb, r)
+            s_n, s_t, e_s, e_d = _law(materials.ELASTIC, t, p, eps, gam, par, st)
+            N, Sh = A * s_n, A * s_t * arm
+            kk = cks[t] * w if cd > 0 else 0.0
+            if keep and cd > 0:
+                sn[bd[t]] = s_n
+                tau[bd[t]] = s_t
+            ax[t] += kk * (N * nx - Sh * ny)
+            ay[t] += kk * (N * ny + Sh * nx)
+            am[t] += kk * (half * r * A * s_t)
+            ae[t] += e_s * (0.5 * A * r * kk)
+    return slots
+
+
+# indexed (uniform, corot, keep) -> 4 uniform + 2 corot + keep; a module global, so that the kernels
+# referring to it keep only plain values in their closure cells (numba's on-disk cache keys on them)
+_SLOTS = tuple(_make_slots(u, c, k) for u in (False, True) for c in (False, True) for k in (False, True))
+
+
 def grid_kernel(law_code: int, corotational: bool = False, parallel: bool = False, store: bool = True):
     """The compiled kernel of `_grid_kernel` with the model's moment arm (r0/2, or the test hook's)."""
     return _grid_kernel(law_code, corotational, parallel, store, perturb.factor("moment_arm"))
@@ -45,48 +117,14 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
     """run(n, n0, <step arguments of kernels._bond_kernel>, lo, hi, shift, gex, gey, gr0, gw, c, code, bond,
     images, buf, <group bond arrays>, A, par, st, sn, tau) -> (steps done, external work, kinetic, strain,
     dissipated, scale, bad), the contract of `kernels._bond_kernel` (n = 0: one force call added into F)."""
-    elastic, plastic = law_code == materials.ELASTIC, law_code == materials.PLASTIC
-    expo = law_code == materials.CONCRETE_EXP
+    code_ = int(law_code)
     gather = law_code in STATELESS
+    i_rows = 2 * bool(corotational) + bool(store)
+    i_uniform = 4 + i_rows
     corot, threaded, keep = bool(corotational), bool(parallel), bool(store)
     half = float(arm_factor)
     stamp = _LAW_STAMP
     block = BLOCK
-
-    @nb.njit(inline="always", error_model="numpy")
-    def law(b, p, eps, gam, par, st):
-        """The spring law (the one place it is called): stresses and energy densities."""
-        if elastic:
-            s_n, s_t = materials.elastic_stress(b, p, eps, gam, par, st)
-            e_s, e_d = materials.elastic_energy(b, p, eps, gam, s_n, s_t, par, st)
-        elif plastic:
-            s_n, s_t = materials.plastic_stress(b, p, eps, gam, par, st)
-            e_s, e_d = materials.plastic_energy(b, p, eps, gam, s_n, s_t, par, st)
-        else:
-            s_n, s_t = materials.concrete_stress(b, p, eps, gam, par, st, expo)
-            e_s, e_d = materials.concrete_energy(b, p, eps, gam, s_n, s_t, par, st, expo)
-        return s_n, s_t, e_s, e_d
-
-    @nb.njit(inline="always", error_model="numpy")
-    def bond_force(U, k, j, sgx, sgy, sgr, exb, eyb, r, b, p, A, par, st):
-        """(fx, fy, m, sn, tau, stored, dissipated density) of the bond k -> s U[j]."""
-        dux = sgx * U[j, 0] - U[k, 0]
-        duy = sgy * U[j, 1] - U[k, 1]
-        rot = 0.5 * (U[k, 2] + sgr * U[j, 2])
-        if corot:
-            dx, dy = r * exb + dux, r * eyb + duy
-            l = math.sqrt(dx * dx + dy * dy)
-            eps = (l - r) / r
-            gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
-            nx, ny, arm = dx / l, dy / l, r / l
-        else:
-            inv_r = 1.0 / r
-            eps = (dux * exb + duy * eyb) * inv_r
-            gam = (duy * exb - dux * eyb) * inv_r - rot
-            nx, ny, arm = exb, eyb, 1.0
-        s_n, s_t, e_s, e_d = law(b, p, eps, gam, par, st)
-        N, S = A * s_n, A * s_t * arm
-        return N * nx - S * ny, N * ny + S * nx, half * r * A * s_t, s_n, s_t, e_s, e_d
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
     def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
@@ -103,31 +141,34 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
             es = np.zeros(nblk + 1)
             ed = np.zeros(nblk + 1)
             if gather:
+                ux, uy, ut = U[:, 0].copy(), U[:, 1].copy(), U[:, 2].copy()      # sites as rows: contiguous
                 for q in nb.prange(nblk):
                     k0 = lo + q * block
                     k1 = min(hi, k0 + block)
-                    e_stored = 0.0
-                    e_dissipated = 0.0
+                    acc = np.zeros((4, k1 - k0))       # per site: F_x, F_y, M, stored energy
                     for o in range(2 * H):
                         s, w = shift[o], gw[o]
                         exb, eyb, r = gex[o], gey[o], gr0[o]
-                        for k in range(max(k0, -s), min(k1, S - s)):
-                            cd = code[o, k]
-                            p = cd - 1 if cd > 0 else 0
-                            fx, fy, m, s_n, s_t, e_s, e_d = bond_force(U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
-                                                                       k, p, A, par, st)
-                            kk = c[k] * w if cd > 0 else 0.0
-                            if keep and cd > 0:
-                                sn[bond[o, k]] = s_n
-                                tau[bond[o, k]] = s_t
-                            vol = 0.5 * A * r * kk
-                            e_stored += e_s * vol
-                            e_dissipated += e_d * vol
-                            F[k, 0] += kk * fx
-                            F[k, 1] += kk * fy
-                            F[k, 2] += kk * m
-                    es[q] = e_stored
-                    ed[q] = e_dissipated
+                        k_lo, k_hi = max(k0, -s), min(k1, S - s)
+                        if k_hi <= k_lo:
+                            continue
+                        uxk, uyk, utk = ux[k_lo:k_hi], uy[k_lo:k_hi], ut[k_lo:k_hi]      # rows k and k + s
+                        uxj, uyj, utj = ux[k_lo + s:k_hi + s], uy[k_lo + s:k_hi + s], ut[k_lo + s:k_hi + s]
+                        cds, cks = code[o, k_lo:k_hi], c[k_lo:k_hi]
+                        ax, ay, am, ae = (acc[0, k_lo - k0:k_hi - k0], acc[1, k_lo - k0:k_hi - k0],
+                                          acc[2, k_lo - k0:k_hi - k0], acc[3, k_lo - k0:k_hi - k0])
+                        bd = bond[o, k_lo:k_hi]
+                        if par.shape[0] == 1:            # one parameter row: p = 0, the loop vectorises
+                            _SLOTS[i_uniform](uxk, uyk, utk, uxj, uyj, utj, cds, cks, bd, ax, ay, am, ae, w, exb,
+                                              eyb, r, half, A, par, st, sn, tau)
+                        else:
+                            _SLOTS[i_rows](uxk, uyk, utk, uxj, uyj, utj, cds, cks, bd, ax, ay, am, ae, w, exb,
+                                           eyb, r, half, A, par, st, sn, tau)
+                    for a in range(k1 - k0):
+                        F[k0 + a, 0] += acc[0, a]
+                        F[k0 + a, 1] += acc[1, a]
+                        F[k0 + a, 2] += acc[2, a]
+                    es[q] = acc[3].sum()               # a stateless law dissipates nothing
             else:
                 for q in nb.prange(nblk):           # pass 1: each bond once, its force into buf
                     k0 = lo + q * block
@@ -141,7 +182,7 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
                             b = bond[o, k]
                             if b < 0:
                                 continue
-                            fx, fy, m, s_n, s_t, e_s, e_d = bond_force(U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
+                            fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(code_, corot, half, U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
                                                                        b, code[o, k] - 1, A, par, st)
                             if keep:
                                 sn[b] = s_n
@@ -174,7 +215,7 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
             for q in range(images.shape[0]):        # image bonds: the bond list (kj = 0: on i only)
                 b = images[q]
                 i, j = bi[b], bj[b]
-                fx, fy, m, s_n, s_t, e_s, e_d = bond_force(U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b],
+                fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(code_, corot, half, U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b],
                                                            b, pid[b], A, par, st)
                 if keep:
                     sn[b] = s_n
