@@ -147,7 +147,7 @@ def _group(grid: Grid, g, b, o_of_bond: np.ndarray):
     lo = int(rows.min() // nx) * nx if len(rows) else 0
     hi = min(S, (int(rows.max() // nx) + 1) * nx) if len(rows) else 0
     buf = np.zeros((H if g.law.n_state else 0, S, 3))
-    return GridGroup(code, bond, np.flatnonzero(is_image).astype(np.int64), lo, hi, buf)
+    return GridGroup(code, bond, np.flatnonzero(is_image).astype(np.uint64), lo, hi, buf)
 
 
 def model_bytes_per_bond(grid: Grid, gg: GridGroup, n_bonds: int, n_state: int) -> float:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 
 import numba as nb
 import numpy as np
@@ -36,16 +37,16 @@ def known(law_code: int) -> bool:
 
 
 @nb.njit(inline="always", error_model="numpy")
-def _law(code, b, p, eps, gam, par, st):
-    """The spring law of `code` (the one place the structured kernel calls it): stresses, energy densities."""
-    if code == materials.ELASTIC:
+def _law(elastic, plastic, expo, b, p, eps, gam, par, st):
+    """The spring law (the one place the structured kernel calls it; its flags are compile-time
+    constants of the caller, so only the law in use is compiled): (sn, tau, stored, dissipated density)."""
+    if elastic:
         s_n, s_t = materials.elastic_stress(b, p, eps, gam, par, st)
         e_s, e_d = materials.elastic_energy(b, p, eps, gam, s_n, s_t, par, st)
-    elif code == materials.PLASTIC:
+    elif plastic:
         s_n, s_t = materials.plastic_stress(b, p, eps, gam, par, st)
         e_s, e_d = materials.plastic_energy(b, p, eps, gam, s_n, s_t, par, st)
     else:
-        expo = code == materials.CONCRETE_EXP
         s_n, s_t = materials.concrete_stress(b, p, eps, gam, par, st, expo)
         e_s, e_d = materials.concrete_energy(b, p, eps, gam, s_n, s_t, par, st, expo)
     return s_n, s_t, e_s, e_d
@@ -64,13 +65,13 @@ def _strain(corot, dux, duy, rot, exb, eyb, r):
 
 
 @nb.njit(inline="always", error_model="numpy")
-def _bond_force(code, corot, half, U, k, j, sgx, sgy, sgr, exb, eyb, r, b, p, A, par, st):
+def _bond_force(elastic, plastic, expo, corot, half, U, k, j, sgx, sgy, sgr, exb, eyb, r, b, p, A, par, st):
     """(fx, fy, m, sn, tau, stored, dissipated density) of the bond k -> s U[j]."""
     dux = sgx * U[j, 0] - U[k, 0]
     duy = sgy * U[j, 1] - U[k, 1]
     rot = 0.5 * (U[k, 2] + sgr * U[j, 2])
     eps, gam, nx, ny, arm = _strain(corot, dux, duy, rot, exb, eyb, r)
-    s_n, s_t, e_s, e_d = _law(code, b, p, eps, gam, par, st)
+    s_n, s_t, e_s, e_d = _law(elastic, plastic, expo, b, p, eps, gam, par, st)
     N, S = A * s_n, A * s_t * arm
     return N * nx - S * ny, N * ny + S * nx, half * r * A * s_t, s_n, s_t, e_s, e_d
 
@@ -84,12 +85,12 @@ def _make_slots(uniform: bool, corot: bool, keep: bool):
         for t in range(np.uint64(cds.shape[0])):      # unsigned: no wrap-around test per access
             cd = cds[t]
             if uniform:
-                p = np.uint64(0)
+                p = np.uint32(0)
             else:
-                p = np.uint64(cd - 1) if cd > 0 else np.uint64(0)
+                p = np.uint32(cd - 1) if cd > 0 else np.uint32(0)
             eps, gam, nx, ny, arm = _strain(corot, uxj[t] - uxk[t], uyj[t] - uyk[t], 0.5 * (utk[t] + utj[t]),
                                             exb, eyb, r)
-            s_n, s_t, e_s, e_d = _law(materials.ELASTIC, t, p, eps, gam, par, st)
+            s_n, s_t, e_s, e_d = _law(True, False, False, t, p, eps, gam, par, st)
             N, Sh = A * s_n, A * s_t * arm
             kk = cks[t] * w if cd > 0 else 0.0
             if keep and cd > 0:
@@ -105,6 +106,8 @@ def _make_slots(uniform: bool, corot: bool, keep: bool):
 # indexed (uniform, corot, keep) -> 4 uniform + 2 corot + keep; a module global, so that the kernels
 # referring to it keep only plain values in their closure cells (numba's on-disk cache keys on them)
 _SLOTS = tuple(_make_slots(u, c, k) for u in (False, True) for c in (False, True) for k in (False, True))
+# numba types a tuple of functions as first-class function values (an indirect call per offset and block)
+warnings.filterwarnings("ignore", "First-class function type", nb.errors.NumbaExperimentalFeatureWarning)
 
 
 def grid_kernel(law_code: int, corotational: bool = False, parallel: bool = False, store: bool = True):
@@ -117,7 +120,8 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
     """run(n, n0, <step arguments of kernels._bond_kernel>, lo, hi, shift, gex, gey, gr0, gw, c, code, bond,
     images, buf, <group bond arrays>, A, par, st, sn, tau) -> (steps done, external work, kinetic, strain,
     dissipated, scale, bad), the contract of `kernels._bond_kernel` (n = 0: one force call added into F)."""
-    code_ = int(law_code)
+    elastic, plastic = law_code == materials.ELASTIC, law_code == materials.PLASTIC
+    expo = law_code == materials.CONCRETE_EXP
     gather = law_code in STATELESS
     i_rows = 2 * bool(corotational) + bool(store)
     i_uniform = 4 + i_rows
@@ -179,11 +183,11 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
                         s, w = shift[o], gw[o]
                         exb, eyb, r = gex[o], gey[o], gr0[o]
                         for k in range(max(k0, -s), min(k1, S - s)):
-                            b = bond[o, k]
-                            if b < 0:
+                            if bond[o, k] < 0:
                                 continue
-                            fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(code_, corot, half, U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
-                                                                       b, code[o, k] - 1, A, par, st)
+                            b = np.uint64(bond[o, k])
+                            fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(elastic, plastic, expo, corot, half, U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
+                                                                       b, np.uint32(code[o, k] - 1), A, par, st)
                             if keep:
                                 sn[b] = s_n
                                 tau[b] = s_t
@@ -215,7 +219,7 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
             for q in range(images.shape[0]):        # image bonds: the bond list (kj = 0: on i only)
                 b = images[q]
                 i, j = bi[b], bj[b]
-                fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(code_, corot, half, U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b],
+                fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(elastic, plastic, expo, corot, half, U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b],
                                                            b, pid[b], A, par, st)
                 if keep:
                     sn[b] = s_n

@@ -67,39 +67,58 @@ class Stepper:
     def steps(self, n: int) -> None:
         """Advance n steps without records: one compiled call for a model of one bond group (the
         same operations in the same order as `step`, so the same numbers), else `step` n times."""
-        m = self.model
-        while n > 0 and self.ramps and (self.n - 1) * self.dt < self.ramp_end:    # ramp: Python steps
+        while n > 0 and self._ramping():                # ramp: Python steps
             self.step(False)
             n -= 1
         if n <= 0:
             return
-        if len(m.groups) != 1:
+        if len(self.model.groups) != 1:
             for _ in range(n):
                 self.step(False)
             return
+        self._compiled(n, store=False)
+
+    def _ramping(self) -> bool:
+        """Whether a support ramp still needs the Python step (`_ramp_velocity`) at this step."""
+        return bool(self.ramps) and (self.n - 1) * self.dt < self.ramp_end
+
+    def _compiled(self, n: int, store: bool) -> tuple[float, float, float]:
+        """n steps in one compiled call of the model's one bond group (its kernel's n > 0 contract);
+        `store` keeps the bond stresses of the last step. Returns the kinetic, strain and dissipated
+        energy of the last step; aborts as `_check` does."""
+        m = self.model
         g = m.groups[0]
-        run, args = m.force_kernel(0, g, m.corotational, store=False)
-        factors = np.array([[h((self.n + s) * self.dt) for h in m.loads.history] for s in range(n)],
-                           float).reshape(n, len(m.loads.history))
+        run, args = m.force_kernel(0, g, m.corotational, store)
+        hist, t0, dt = m.loads.history, self.n * self.dt, self.dt
+        factors = np.empty((n, len(hist)))
+        for k, h in enumerate(hist):
+            factors[:, k] = [h((self.n + s) * dt) for s in range(n)] if n > 1 else h(t0)
         done, self.external, kinetic, strain, dissipated, self.scale, bad = run(
-            n, self.n, self.U, self.V, self.F, self.inv, self.free, self.dt, self.load_dofs, self.base, factors,
+            n, self.n, self.U, self.V, self.F, self.inv, self.free, dt, self.load_dofs, self.base, factors,
             self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external, *args, m.area, g.par, g.st,
             g.sn, g.tau)
         self.n += done - 1
         if bad:
             self._check(self.n * self.dt, kinetic, strain, dissipated)
         self.n += 1
+        return kinetic, strain, dissipated
 
     def step(self, record: bool) -> State | None:
-        """Advance from t_n to t_(n+1); return the state at t_n if `record`."""
+        """Advance from t_n to t_(n+1); return the state at t_n if `record`. A recorded step of a model
+        of one bond group outside a ramp is one compiled step (the same operations)."""
         m, F, t = self.model, self.F, self.n * self.dt
+        first = self.n == 0
+        if record and len(m.groups) == 1 and not self._ramping():
+            U_n, V_before = self.U.copy(), self.V.copy()
+            kinetic, strain, dissipated = self._compiled(1, store=True)
+            v_n = V_before if first else 0.5 * (V_before + self.V)
+            return State(t, U_n, v_n, kinetic, strain, dissipated, self.external)
         F.fill(0.0)
         strain, dissipated = m.internal_forces(self.U, F)
         for k, h in enumerate(m.loads.history):
             self.factors[k] = h(t)
         self.external += kernels.external_forces(F.reshape(-1), self.U.reshape(-1), self.load_dofs, self.base,
                                                  self.factors, self.moving_pos, self.f_prev, self.u_prev)
-        first = self.n == 0
         if self.ramps:
             self._ramp_velocity(t)
         if record:

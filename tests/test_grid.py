@@ -1,0 +1,116 @@
+"""The structured-lattice kernel (particle/grid.py, particle/grid_kernel.py) against the bond-list kernel:
+the same forces, energies, stresses and spring state after one call, and the same displacements after
+a run of steps, on every shipped scene (symmetry images, ghost n0, weaken lines, notches, several
+materials and laws, moving supports); which kernel runs and why it falls back."""
+import numpy as np
+import pytest
+
+from particle.integrate import Stepper
+from particle.model import build_model
+from particle.scene import load_scene, parse_scene
+from particle.timestep import stable_dt
+from conftest import SCENES, block_scene
+
+SHIPPED = sorted(p.name for p in SCENES.glob("*.toml"))
+RTOL = 1e-12        # forces, energies, stresses after one call (measured: 3e-15 at most)
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| over max |b| (0 for two empty or zero arrays)."""
+    scale = np.abs(b).max(initial=0.0)
+    return float(np.abs(a - b).max(initial=0.0) / scale) if scale > 0 else float(np.abs(a).max(initial=0.0))
+
+
+def _one_call(model, U: np.ndarray) -> tuple:
+    for g in model.groups:
+        g.st[...] = 0.0
+    F = np.zeros_like(U)
+    energy = model.internal_forces(U, F)
+    return F, energy, [g.sn.copy() for g in model.groups], [g.tau.copy() for g in model.groups], \
+        [g.st.copy() for g in model.groups]
+
+
+def _compare_one_call(model, U: np.ndarray) -> None:
+    model.use_kernel("structured")
+    assert model.kernel == "structured", model.kernel_reason
+    s = _one_call(model, U)
+    model.use_kernel("bond_list")
+    b = _one_call(model, U)
+    for k in range(3):
+        assert _rel(s[0][:, k], b[0][:, k]) <= RTOL, f"force component {k}"
+    assert s[1] == pytest.approx(b[1], rel=RTOL, abs=1e-300)
+    for sg, bg in zip(s[2] + s[3] + s[4], b[2] + b[3] + b[4]):
+        assert _rel(sg, bg) <= RTOL
+
+
+@pytest.mark.verification
+@pytest.mark.parametrize("scene_file", SHIPPED)
+def test_structured_kernel_gives_the_bond_list_forces_energies_and_state_on_every_shipped_scene(scene_file):
+    model = build_model(load_scene(SCENES / scene_file))
+    assert model.kernel == "structured" and model.choices["kernel"] == "structured"      # the default
+    x = model.particles.x
+    U = np.column_stack([2e-4 * np.sin(7.0 * x[:, 0]) * x[:, 1], 1e-4 * np.cos(5.0 * x[:, 0] + 3.0 * x[:, 1]),
+                         1e-4 * np.sin(11.0 * x[:, 1])])           # bends, stretches, shears (plastic, cracked)
+    U += np.random.default_rng(1).standard_normal(U.shape) * 1e-6
+    _compare_one_call(model, U)
+
+
+@pytest.mark.verification
+@pytest.mark.parametrize("scene_file", SHIPPED)
+def test_structured_kernel_gives_the_bond_list_displacements_after_a_run_of_steps(scene_file):
+    # 200 steps with a record every 10 (compiled runs, stored stresses); measured max difference 7e-14
+    out = {}
+    for kind in ("structured", "bond_list"):
+        model = build_model(load_scene(SCENES / scene_file))
+        model.use_kernel(kind)
+        stepper = Stepper(model, stable_dt(model)[0])
+        for _ in range(20):
+            stepper.steps(9)
+            state = stepper.step(True)
+        out[kind] = stepper.U.copy(), state.strain, stepper.external
+    (Us, es, ws), (Ub, eb, wb) = out["structured"], out["bond_list"]
+    assert np.abs(Ub).max() > 0
+    assert _rel(Us, Ub) <= 1e-11
+    assert es == pytest.approx(eb, rel=1e-11) and ws == pytest.approx(wb, rel=1e-11)
+
+
+@pytest.mark.verification
+@pytest.mark.parametrize("solver", [{"beta": 4.0, "kinematics": "corotational"}, {"method": "dem"},
+                                    {"beta": 9.0, "weight": "cosine", "boundary": "none"}])
+def test_structured_kernel_on_corotational_dem_and_wide_stencils(solver):
+    model = build_model(parse_scene(block_scene(nx=14, ny=9, solver=solver,
+                                                symmetry={"s": {"axis": "y", "at": 0.0}})))
+    U = np.random.default_rng(2).standard_normal((model.particles.n, 3)) * 1e-3     # large rotations
+    _compare_one_call(model, U)
+
+
+@pytest.mark.verification
+@pytest.mark.parametrize("material", ["elastic", "elastoplastic"])
+def test_structured_kernel_on_two_threads_equals_one_bit_for_bit(material):
+    from studies.bench import block
+    model = build_model(parse_scene(block(90 * 60, material)))
+    assert model.kernel == "structured" and model.groups[0].n >= model.parallel_min_bonds
+    x = model.particles.x
+    U = np.column_stack([1e-5 * np.sin(300.0 * x[:, 0]), 3e-3 * x[:, 1], 1e-5 * np.cos(200.0 * x[:, 1])])
+    F1, F2 = np.zeros_like(U), np.zeros_like(U)
+    e1 = model.internal_forces(U, F1)
+    st1 = model.groups[0].st.copy()
+    model.groups[0].st[...] = 0.0
+    model.set_threads(2)
+    try:
+        e2 = model.internal_forces(U, F2)
+    finally:
+        model.set_threads(1)
+    assert np.array_equal(F1, F2) and e1 == e2 and np.array_equal(st1, model.groups[0].st)
+
+
+def test_a_scene_the_lattice_layout_cannot_express_falls_back_to_the_bond_list_and_says_why():
+    # an L-shaped pair of bodies leaves empty sites in the bounding box
+    scene = block_scene(nx=6, ny=4)
+    scene["bodies"]["top"] = {"origin": [0.0, 0.04], "size": [0.03, 0.03], "spacing": 0.01, "thickness": 0.1,
+                              "material": "m"}
+    model = build_model(parse_scene(scene))
+    assert model.kernel == "bond_list" and "bounding box" in model.kernel_reason
+    assert model.choices["kernel"] == "bond_list" and model.choices["kernel_fallback_reason"] == model.kernel_reason
+    with pytest.raises(ValueError, match="kernel"):
+        model.use_kernel("fast")
