@@ -1,9 +1,11 @@
-"""Benchmark: bond-kernel throughput against the machine's memory bandwidth, memory per bond and
-particle, set-up time, and T1 against the FEM reference at equal accuracy, all in one run.
+"""Benchmark: bond-kernel throughput of the structured and bond-list kernels against the machine's
+memory bandwidth (STREAM triad, same run), bytes per bond with a bytes-moved model, a large scene's
+set-up and steps, T1's cost, and T1 against the FEM reference at equal accuracy, each beside its target.
 
-    python -m studies.bench [--quick] [--out reports/performance]
+    python -m studies.bench [--quick] [--sizes 1e3,1e5] [--big N] [--no-accuracy] [--out reports/performance]
 
-Writes table.csv, table.md, equal_accuracy.csv/.md, a throughput figure and README.md.
+Writes targets.csv/.md, table.csv/.md, equal_accuracy*.csv/.md, runs.json, throughput.png and README.md.
+Run it on a quiet machine: the load average at the start is written beside the numbers.
 """
 from __future__ import annotations
 
@@ -65,12 +67,40 @@ def block(n_particles: int, material: str) -> dict:
             "solver": {"t_end": 1.0}}
 
 
-def kernel_rate(n_particles: int, material: str, repeats: int) -> list[dict]:
-    """Bond-kernel time of one force call on a stretched block, on 1 and 2 threads alternately (so that
-    drift of the machine hits both alike): medians over `repeats`, for the steps without records
-    (stresses not stored) and for recorded steps; the speed-up is the median of the paired ratios."""
+KERNELS = ("structured", "bond_list")
+
+
+def layout_bytes(model) -> dict[str, float]:
+    """Bytes per bond of the kernel in use (`model.kernel`) for one step without stored stresses:
+    `model` = model data read (bond-list arrays, or slot codes, bond indices where a law has state,
+    per-site c and per-offset constants), `state` = spring state read and written back, `scratch` =
+    written and read again in the step (the structured two-pass force buffer, the bond list's
+    cross-chunk scatter buffer), `particle` = U read and F read and written (72 B a particle; the
+    structured gather form also copies U into rows, +48 B), all over the bonds of the model."""
+    nb_ = max(model.bonds.n, 1)
+    n = model.particles.n
+    state = sum(g.st.nbytes for g in model.groups)
+    if model.kernel == "structured":
+        from particle.grid import model_bytes_per_bond
+        data = sum(model_bytes_per_bond(model.grid, gg, g.n, g.law.n_state) * g.n
+                   for g, gg in zip(model.groups, model.grid_groups))
+        scratch = sum(gg.buf.nbytes for gg in model.grid_groups)
+        particle = (72.0 + (48.0 if any(g.law.n_state == 0 for g in model.groups) else 0.0)) * n
+    else:
+        data = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes for g in model.groups)
+        scratch = sum(g.cross.nbytes for g in model.groups)
+        particle = 72.0 * n
+    return {"model": data / nb_, "state": state / nb_, "scratch": scratch / nb_, "particle": particle / nb_}
+
+
+def kernel_rate(n_particles: int, material: str, repeats: int, kernel: str = "structured") -> list[dict]:
+    """Bond-kernel time of one force call on a stretched block with `kernel` ("structured" or
+    "bond_list"), on 1 and 2 threads alternately (so that drift of the machine hits both alike): medians
+    over `repeats`, for the steps without records (stresses not stored) and for recorded steps; the
+    speed-up is the median of the paired ratios. Bytes per bond from `layout_bytes`."""
     t0 = time.perf_counter()
     model = build_model(parse_scene(block(n_particles, material)))
+    model.use_kernel(kernel)
     setup = time.perf_counter() - t0
     n = model.particles.n
     x = model.particles.x
@@ -96,22 +126,26 @@ def kernel_rate(n_particles: int, material: str, repeats: int) -> list[dict]:
                 times[threads, store].append(timed(store))
     model.set_threads(1)
     ratio = float(np.median(np.array(times[1, False]) / np.array(times[2, False])))
-    bond_bytes = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes + g.st.nbytes + g.sn.nbytes
-                     + g.tau.nbytes + g.cross.nbytes for g in model.groups)
-    written = sum(g.st.nbytes for g in model.groups)
-    particle_bytes = model.particles.x.nbytes + model.particles.inertia.nbytes + 5 * U.nbytes
+    size = layout_bytes(model)
     rows = []
     for threads in (1, 2):
         per_step = float(np.median(times[threads, False]))
-        rows.append({"material": material, "threads": threads, "particles": n, "bonds": model.bonds.n,
-                     "setup_s": setup, "us_per_step": 1e6 * per_step,
+        rows.append({"kernel": model.kernel, "material": material, "threads": threads, "particles": n,
+                     "bonds": model.bonds.n, "setup_s": setup, "us_per_step": 1e6 * per_step,
                      "us_per_recorded_step": 1e6 * float(np.median(times[threads, True])),
                      "bond_updates_per_s": model.bonds.n / per_step,
                      "speedup_2_threads": ratio if threads == 2 else 1.0,
-                     "bytes_per_bond": bond_bytes / model.bonds.n, "written_bytes_per_bond": written / model.bonds.n,
-                     "bytes_per_particle": particle_bytes / n,
+                     "bytes_per_bond": size["model"], "state_bytes_per_bond": size["state"],
+                     "scratch_bytes_per_bond": size["scratch"], "particle_bytes_per_bond": size["particle"],
                      "peak_rss_mb": peak_memory_mb()})
     return rows
+
+
+def bytes_moved(df: pd.DataFrame) -> pd.Series:
+    """DRAM traffic model of one bond update [B], each array touched once per call: model data read,
+    state read and written back, scratch written and read back, the particles' share."""
+    return (df["bytes_per_bond"] + 2 * df["state_bytes_per_bond"] + 2 * df["scratch_bytes_per_bond"]
+            + df["particle_bytes_per_bond"])
 
 
 PM_VARIANTS = {"as printed": (), "corrected": ("solver.shear_factor=2",)}   # corrected: lattice shear modulus = G
@@ -210,13 +244,14 @@ def t1_timing(repeats: int = 7) -> dict:
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
         fresh[label] = float(r.stdout.split()[-1])
     return {"total_s": float(np.median(walls)), "output_share": float(np.median(shares)),
+            "kernel": res.summary["choices"]["kernel"], "setup_s": res.summary["setup_time_s"],
             "writing_share": float(np.median(writing)),
             "steps": res.summary["steps"], "loop_s": res.summary["wall_time_s"],
             "process_cold_cache_s": fresh["cold"], "process_warm_cache_s": fresh["warm"]}
 
 
 def million_steps(n_particles: int = 1_000_000, steps: int = 100) -> dict:
-    """Set up a 1e6-particle elastic block and run `steps` full time steps in this (fresh) process."""
+    """Set up an elastic block of n particles and run `steps` full time steps in this (fresh) process."""
     from particle.integrate import Stepper
     t0 = time.perf_counter()
     model = build_model(parse_scene(block(n_particles, "elastic")))
@@ -226,65 +261,123 @@ def million_steps(n_particles: int = 1_000_000, steps: int = 100) -> dict:
     y = model.particles.x[:, 1]
     stepper.V[:, 1] = 1e-2 * (y - y.mean()) / np.ptp(y)        # a stretching block: every spring works
     t0 = time.perf_counter()
-    for _ in range(steps):
-        stepper.step(False)
+    stepper.steps(steps)
     run = time.perf_counter() - t0
     return {"particles": model.particles.n, "bonds": model.bonds.n, "setup_s": setup, "steps": steps,
-            "run_s": run, "peak_rss_mb": peak_memory_mb()}
+            "run_s": run, "peak_rss_mb": peak_memory_mb(), "kernel": model.kernel}
+
+
+TARGETS = {      # the issue's table: (measure, target, comparison)
+    "elastic_rate": ("elastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 2.5e8, ">="),
+    "plastic_rate": ("elasto-plastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 1e8, ">="),
+    "elastic_bytes": ("bytes per bond, elastic (model data) [B]", 16.0, "<="),
+    "two_threads": ("two threads against one, elastic, >= 1e5 particles [x]", 1.3, ">="),
+    "t1_warm": ("T1 800 particles, 40 ms, every output file, warm process [s]", 0.15, "<="),
+    "t1_fresh": ("T1 in a fresh process, numba cache warm [s]", 1.0, "<="),
+    "big_setup": ("large scene set-up [s]", 30.0, "<="),
+    "big_memory": ("large scene peak resident memory [MB]", 6000.0, "<="),
+}
+
+
+def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None) -> pd.DataFrame:
+    """Measured against target, per kernel layout where the measure depends on it."""
+    rows = []
+    big_rows = df["particles"] >= LARGE
+    large = df[big_rows] if big_rows.any() else df[df["particles"] == df["particles"].max()]   # tiny test runs
+
+    def add(key, value, kernel="-", note=""):
+        measure, target, op = TARGETS[key]
+        ok = (value >= target) if op == ">=" else (value <= target)
+        rows.append({"measure": measure, "kernel": kernel, "measured": value, "target": f"{op} {target:g}",
+                     "met": bool(ok) if np.isfinite(value) else False, "particles": note})
+    for kernel, g in large.groupby("kernel", sort=False):
+        one = g[g["threads"] == 1]
+        n = f"{int(g['particles'].max())}"
+        for key, mat in (("elastic_rate", "elastic"), ("plastic_rate", "elastoplastic")):
+            v = one.loc[one["material"] == mat, "bond_updates_per_s"]
+            if len(v):
+                add(key, float(v.min()), kernel, n)
+        v = one.loc[one["material"] == "elastic", "bytes_per_bond"]
+        if len(v):
+            add("elastic_bytes", float(v.max()), kernel, n)
+        v = g.loc[(g["material"] == "elastic") & (g["threads"] == 2), "speedup_2_threads"]
+        if len(v):
+            add("two_threads", float(v.min()), kernel, n)
+    if t1 is not None:
+        add("t1_warm", t1["total_s"], t1["kernel"], "800")
+        add("t1_fresh", t1["process_warm_cache_s"], t1["kernel"], "800")
+    if big is not None:
+        add("big_setup", big["setup_s"], big["kernel"], str(big["particles"]))
+        add("big_memory", big["peak_rss_mb"], big["kernel"], str(big["particles"]))
+    return pd.DataFrame(rows)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="sizes up to 1e5 particles, fewer steps")
+    ap.add_argument("--sizes", default=None, help="comma-separated particle counts of the kernel rows "
+                    "(default 1e3, 1e4, 1e5 and, without --quick, 1e6)")
+    ap.add_argument("--repeats", type=int, default=None, help="timed calls per kernel row (default 41; 11 at 1e6)")
+    ap.add_argument("--big", type=int, default=1_000_000, help="particles of the large-scene run in a fresh process "
+                    "(the issue's target is for 1e7; 0 = skip)")
+    ap.add_argument("--no-accuracy", action="store_true", help="skip T1 at equal accuracy against the FEM")
+    ap.add_argument("--no-t1", action="store_true", help="skip the T1 timings")
     ap.add_argument("--out", default=str(ROOT / "reports" / "performance"))
-    ap.add_argument("--million", action="store_true", help=argparse.SUPPRESS)   # the fresh-process 1e6 run
+    ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
     args = ap.parse_args(argv)
     if args.million:
-        print(json.dumps(million_steps()))
+        print(json.dumps(million_steps(args.million)))
         return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else ["?"] * 3
+    print(f"load average before the run: {' '.join(load)}", file=sys.stderr)
     bw, bw2 = stream_triad(1), stream_triad(2)
     print(f"STREAM triad: {bw:.2f} GB/s (1 thread), {bw2:.2f} GB/s (2 threads)", file=sys.stderr)
-    sizes = [1_000, 10_000, 100_000] + ([] if args.quick else [1_000_000])
+    sizes = ([int(float(v)) for v in args.sizes.split(",")] if args.sizes else
+             [1_000, 10_000, 100_000] + ([] if args.quick else [1_000_000]))
     rows = []
     for material in MATERIALS:
         for n in sizes:
             if material != "elastic" and n > 100_000:
                 continue
-            one, two = kernel_rate(n, material, 11 if n >= 1_000_000 else 41)
-            rows += [one, two]
-            print(f"  {material:14s} {one['particles']:>8d} particles: {one['bond_updates_per_s']:.3g} bond "
-                  f"updates/s on 1 thread, {two['bond_updates_per_s']:.3g} on 2 ({two['speedup_2_threads']:.2f}x), "
-                  f"setup {one['setup_s']:.2f} s", file=sys.stderr)
+            for kernel in KERNELS:
+                reps = args.repeats or (11 if n >= 1_000_000 else 41)
+                one, two = kernel_rate(n, material, reps, kernel)
+                rows += [one, two]
+                print(f"  {kernel:10s} {material:14s} {one['particles']:>8d} particles: {one['bond_updates_per_s']:.3g} "
+                      f"bond updates/s on 1 thread, {two['bond_updates_per_s']:.3g} on 2 "
+                      f"({two['speedup_2_threads']:.2f}x), {one['bytes_per_bond']:.1f} B/bond", file=sys.stderr)
     df = pd.DataFrame(rows)
-    # DRAM traffic of one bond update, each array touched once per call: the bond's own arrays read, the
-    # written ones (stresses, state) read and written back, and the particles' U read and F read and
-    # written (72 B a particle) shared among its bonds
-    df["bytes_moved_per_bond"] = (df["bytes_per_bond"] + df["written_bytes_per_bond"]
-                                  + 72.0 * df["particles"] / df["bonds"])
+    df["bytes_moved_per_bond"] = bytes_moved(df)
     df["bandwidth_fraction"] = (df["bond_updates_per_s"] * df["bytes_moved_per_bond"]
                                 / (np.where(df["threads"] > 1, bw2, bw) * 1e9))
     df.to_csv(out / "table.csv", index=False)
     _markdown(df, out / "table.md")
     _figure(df, out / "throughput.png")
-    t1 = t1_timing()
-    print(f"  T1 800 particles with outputs: {t1['total_s']:.2f} s, writing {100 * t1['writing_share']:.1f} %, "
-          f"with probe records {100 * t1['output_share']:.1f} %", file=sys.stderr)
-    million = None
-    if not args.quick:
-        r = subprocess.run([sys.executable, "-m", "studies.bench", "--million"], capture_output=True, text=True,
-                           cwd=ROOT, check=True)
-        million = json.loads(r.stdout.strip().splitlines()[-1])
-        print(f"  1e6 particles, 100 steps: set-up {million['setup_s']:.1f} s, run {million['run_s']:.1f} s, "
-              f"peak {million['peak_rss_mb']:.0f} MB", file=sys.stderr)
-    eq, ratio = t1_equal_accuracy(args.quick)
-    for name, frame in (("equal_accuracy", eq), ("equal_accuracy_ratio", ratio)):
-        frame.to_csv(out / f"{name}.csv", index=False)
-        _markdown(frame, out / f"{name}.md")
-    (out / "runs.json").write_text(json.dumps({"triad_GBps": [bw, bw2], "t1_800": t1, "million": million},
-                                              indent=2) + "\n")
-    _readme(df, eq, ratio, bw, bw2, t1, million, out / "README.md")
+    t1 = None if args.no_t1 else t1_timing()
+    if t1 is not None:
+        print(f"  T1 800 particles with outputs: {t1['total_s']:.3f} s ({t1['kernel']}), fresh process "
+              f"{t1['process_warm_cache_s']:.2f} s", file=sys.stderr)
+    big = None
+    if args.big:
+        r = subprocess.run([sys.executable, "-m", "studies.bench", "--million", str(args.big)], capture_output=True,
+                           text=True, cwd=ROOT, check=True)
+        big = json.loads(r.stdout.strip().splitlines()[-1])
+        print(f"  {big['particles']} particles, {big['steps']} steps: set-up {big['setup_s']:.1f} s, run "
+              f"{big['run_s']:.1f} s, peak {big['peak_rss_mb']:.0f} MB", file=sys.stderr)
+    targets = targets_table(df, t1, big)
+    targets.to_csv(out / "targets.csv", index=False)
+    _markdown(targets, out / "targets.md")
+    eq = ratio = None
+    if not args.no_accuracy:
+        eq, ratio = t1_equal_accuracy(args.quick)
+        for name, frame in (("equal_accuracy", eq), ("equal_accuracy_ratio", ratio)):
+            frame.to_csv(out / f"{name}.csv", index=False)
+            _markdown(frame, out / f"{name}.md")
+    (out / "runs.json").write_text(json.dumps({"load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
+                                               "large": big}, indent=2) + "\n")
+    _readme(df, targets, eq, ratio, bw, bw2, t1, big, load, out / "README.md")
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -302,10 +395,10 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 4))
-    for (material, threads), g in df.groupby(["material", "threads"]):
+    for (kernel, material, threads), g in df.groupby(["kernel", "material", "threads"]):
         ax.loglog(g["particles"], g["bond_updates_per_s"], "o-" if threads == 1 else "s--",
-                  label=f"{material}, {threads} thread{'s' if threads > 1 else ''}")
-    ax.axhline(3e7, ls="--", c="gray", lw=0.8, label="target elastic 3e7/s")
+                  label=f"{kernel} {material}, {threads} thread{'s' if threads > 1 else ''}")
+    ax.axhline(TARGETS["elastic_rate"][1], ls="--", c="gray", lw=0.8, label="target elastic 2.5e8/s")
     ax.set_xlabel("particles")
     ax.set_ylabel("bond updates per second")
     ax.legend()
@@ -315,65 +408,56 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def _readme(df: pd.DataFrame, eq: pd.DataFrame, ratio: pd.DataFrame, bw: float, bw2: float, t1: dict,
-            million: dict | None, path: Path) -> None:
-    one = df[df["threads"] == 1]
-    big = one[one["particles"] == one["particles"].max()].iloc[0]
-    el = one[(one["material"] == "elastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
-    pl = one[(one["material"] == "elastoplastic") & (one["particles"] >= LARGE)]["bond_updates_per_s"].min()
-    large = df[df["particles"] >= LARGE]
-    frac = large.pivot_table(index="material", columns="threads", values="bandwidth_fraction", aggfunc="max")
-    gain = large[large["threads"] == 2].groupby("material")["speedup_2_threads"].min()
-    speedup = ", ".join(f"{m} {v:.2f}x" for m, v in gain.items())
-    fr = lambda t: ", ".join(f"{m} {100 * frac.loc[m, t]:.0f} %" for m in frac.index)
+def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, ratio, bw: float, bw2: float, t1: dict | None,
+            big: dict | None, load: list[str], path: Path) -> None:
+    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
     text = [
         "# Performance", "",
-        f"STREAM triad on this machine: {bw:.2f} GB/s on one thread, {bw2:.2f} GB/s on two "
-        f"({bw2 / bw:.2f}x; measured in the same run).", "",
-        "## Bond kernel", "",
-        f"- Elastic at ~1e5 particles and more, one thread: {el:.3g} bond updates/s; elasto-plastic {pl:.3g}/s "
-        "(targets 3e7 and 1.5e7).",
-        f"- Two threads against one (~1e5 particles and more; median of paired, alternating calls): {speedup} "
-        "(target 1.6x). The bonds of a group are laid out in 8 chunks of particles (`kernels.chunk_layout`); "
-        "a thread writes the forces on its own particles straight into F and keeps the j-forces of the "
-        "few bonds that leave its chunk for a serial scatter afterwards. Groups under "
-        "`PARALLEL_MIN_BONDS` stay serial, which is why the 1e3-particle rows gain nothing.",
-        f"- Memory: {big['bytes_per_bond']:.0f} B per bond and {big['bytes_per_particle']:.0f} B per particle of "
-        f"model arrays ({int(big['particles'])} particles, set up in {big['setup_s']:.1f} s).",
-        f"- Fraction of the triad bandwidth used (DRAM traffic model in table.csv, `bytes_moved_per_bond`): "
-        f"one thread {fr(1)}; two threads {fr(2)}. One thread is bound by the per-bond instruction chain "
-        "(a division, the spring law and its energy, six read-modify-write updates of F, about twenty arrays "
-        "in flight, some spilled to the stack), not by memory; with two threads the elastic kernel comes "
-        "within reach of the two-thread bandwidth.", "",
+        f"Load average when the run started: {' '.join(load)} (the numbers mean something only on a quiet "
+        f"machine). STREAM triad in the same run: {bw:.2f} GB/s on one thread, {bw2:.2f} GB/s on two "
+        f"({bw2 / bw:.2f}x).", "",
+        "## Measured against target (targets.csv)", "",
+        "| measure | kernel | particles | measured | target | met |", "|---|---|---|---|---|---|",
     ]
-    if million is not None:
-        text += [f"A {million['particles']}-particle scene ({million['bonds']} bonds): set-up "
-                 f"{million['setup_s']:.1f} s, {million['steps']} full time steps in {million['run_s']:.1f} s, peak "
-                 f"resident memory {million['peak_rss_mb']:.0f} MB of a fresh process (targets 20 s and 2 GB).", ""]
-    text += [
-        "## T1, 800 particles, 40 ms, every output file", "",
-        f"- Median total wall time in a warm process: {t1['total_s']:.2f} s ({t1['steps']} steps; time loop "
-        f"{t1['loop_s']:.2f} s). Writing the history and the VTU frames takes {100 * t1['writing_share']:.1f} % "
-        f"of it (target 10 %); with the probe records as well, {100 * t1['output_share']:.1f} %.",
-        f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with numba's on-disk cache "
-        f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one (the one-off compilation, "
-        f"{t1['process_cold_cache_s'] - t1['process_warm_cache_s']:.1f} s).", "",
-        "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
-        "Cheapest run within each tolerance of the reference, and the wall-time ratio (equal_accuracy_ratio.csv). "
-        "Wall time is measured around the whole simulate call, so every solver's set-up is counted once. "
-        "PM as printed has the shear term G/2 on the beta = 1 lattice; corrected is `solver.shear_factor = 2`.",
-        "",
-    ]
-    for _, r in ratio.iterrows():
-        text.append(f"- {r['case']} within {r['tolerance_pct']:g} %: PM {r['pm_variant']} {r['cheapest_pm']} "
-                    f"({r['pm_s']:.2f} s), FEM {r['cheapest_fem']} ({r['fem_s']:.2f} s): FEM/PM = "
-                    f"{r['fem_over_pm']:.2f} (FEM quad2 / PM = {r['fem_quad2_over_pm']:.2f})")
-    text += ["", "All runs (equal_accuracy.csv):", ""]
-    for _, r in eq.iterrows():
-        text.append(f"- {r['case']} {r['method']} {r['variant']} {r['element']} D = {r['spacing_m']} m: peak {r['peak_mm']:.2f} mm "
-                    f"({r['error_pct']:+.2f} % against {r['reference']}), {r['wall_s']:.2f} s")
-    text += ["", "Tables: table.csv / .md (kernel), equal_accuracy*.csv / .md, runs.json; figure: throughput.png.",
-             "Regenerate: `python -m studies.bench` (`--quick` skips 1e6 particles and the finest runs)."]
+    text += [f"| {r['measure']} | {r['kernel']} | {r['particles']} | {fmt(r['measured'])} | {r['target']} | "
+             f"{'yes' if r['met'] else 'no'} |" for _, r in targets.iterrows()]
+    text += ["", "## Bond kernel (table.csv)", "",
+             "Structured: the bonds as fixed lattice offsets (`particle/grid.py`, `particle/grid_kernel.py`); "
+             "bond list: index arrays per bond (`particle/kernels.py`). `bytes_per_bond` is the model data a step "
+             "reads per bond; `bytes_moved_per_bond` adds the spring state (read and written), scratch buffers "
+             "(written and read) and the particles' U and F; `bandwidth_fraction` = rate x bytes moved / triad.", "",
+             "| kernel | material | threads | particles | bond updates/s | B/bond model | B/bond moved | of triad | 2 threads |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for _, r in df.iterrows():
+        text.append(f"| {r['kernel']} | {r['material']} | {r['threads']} | {r['particles']} | {r['bond_updates_per_s']:.3g} "
+                    f"| {r['bytes_per_bond']:.1f} | {r['bytes_moved_per_bond']:.1f} | {100 * r['bandwidth_fraction']:.0f} % "
+                    f"| {r['speedup_2_threads']:.2f}x |")
+    if t1 is not None:
+        text += ["", "## T1, 800 particles, 40 ms, every output file", "",
+                 f"- Median total wall time in a warm process ({t1['kernel']} kernel): {t1['total_s']:.3f} s "
+                 f"({t1['steps']} steps; set-up {t1['setup_s']:.3f} s, time loop {t1['loop_s']:.3f} s); writing "
+                 f"the history and the VTU frames {100 * t1['writing_share']:.1f} %, with the probe records "
+                 f"{100 * t1['output_share']:.1f} %.",
+                 f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with numba's on-disk cache "
+                 f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one."]
+    if big is not None:
+        text += ["", f"A {big['particles']}-particle elastic block ({big['bonds']} bonds, {big['kernel']} kernel) in a "
+                 f"fresh process: set-up {big['setup_s']:.1f} s, {big['steps']} steps in {big['run_s']:.2f} s, "
+                 f"peak resident memory {big['peak_rss_mb']:.0f} MB."]
+    if ratio is not None:
+        text += ["", "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
+                 "Cheapest run within each tolerance of the reference (equal_accuracy_ratio.csv); wall time "
+                 "around the whole simulate call, set-up counted once for every solver.", ""]
+        for _, r in ratio.iterrows():
+            text.append(f"- {r['case']} within {r['tolerance_pct']:g} %: PM {r['pm_variant']} {r['cheapest_pm']} "
+                        f"({r['pm_s']:.2f} s), FEM {r['cheapest_fem']} ({r['fem_s']:.2f} s): FEM/PM = "
+                        f"{r['fem_over_pm']:.2f}")
+        text += ["", "All runs (equal_accuracy.csv):", ""]
+        for _, r in eq.iterrows():
+            text.append(f"- {r['case']} {r['method']} {r['variant']} {r['element']} D = {r['spacing_m']} m: peak "
+                        f"{r['peak_mm']:.2f} mm ({r['error_pct']:+.2f} % against {r['reference']}), {r['wall_s']:.2f} s")
+    text += ["", "Tables: targets, table (kernel), equal_accuracy*, as .csv and .md; runs.json; figure throughput.png.",
+             "Regenerate: `python -m studies.bench` (`--quick`, `--sizes`, `--big`, `--no-accuracy`, `--no-t1`)."]
     path.write_text("\n".join(text) + "\n")
 
 

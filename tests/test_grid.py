@@ -114,3 +114,21 @@ def test_a_scene_the_lattice_layout_cannot_express_falls_back_to_the_bond_list_a
     assert model.choices["kernel"] == "bond_list" and model.choices["kernel_fallback_reason"] == model.kernel_reason
     with pytest.raises(ValueError, match="kernel"):
         model.use_kernel("fast")
+
+
+@pytest.mark.slow
+def test_benchmark_writes_every_figure_beside_its_target(tmp_path):
+    # tiny sizes: the table, the targets and the README come out of one run (the numbers mean nothing here)
+    import pandas as pd
+    from studies import bench
+    assert bench.main(["--sizes", "400", "--repeats", "1", "--big", "0", "--no-t1", "--no-accuracy",
+                       "--out", str(tmp_path)]) == 0
+    df = pd.read_csv(tmp_path / "table.csv")
+    assert set(df["kernel"]) == {"structured", "bond_list"} and set(df["threads"]) == {1, 2}
+    assert (df["bandwidth_fraction"] > 0).all() and (df["bytes_moved_per_bond"] > df["bytes_per_bond"]).all()
+    el = df[(df["material"] == "elastic") & (df["threads"] == 1)].set_index("kernel")["bytes_per_bond"]
+    assert el["structured"] < 16 < el["bond_list"]
+    targets = pd.read_csv(tmp_path / "targets.csv")
+    assert {"measured", "target", "met"} <= set(targets.columns) and len(targets) == 8
+    readme = (tmp_path / "README.md").read_text()
+    assert "Measured against target" in readme and f"{el['structured']:.1f}" in readme
