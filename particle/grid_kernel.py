@@ -103,7 +103,7 @@ def _make_slots(uniform: bool, corot: bool, keep: bool):
     return slots
 
 
-# indexed (uniform, corot, keep) -> 4 uniform + 2 corot + keep; a module global, so that the kernels
+# index 4 uniform + 2 corot + keep; a module global, so that the kernels
 # referring to it keep only plain values in their closure cells (numba's on-disk cache keys on them)
 _SLOTS = tuple(_make_slots(u, c, k) for u in (False, True) for c in (False, True) for k in (False, True))
 # numba types a tuple of functions as first-class function values (an indirect call per offset and block)
@@ -186,8 +186,9 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
                             if bond[o, k] < 0:
                                 continue
                             b = np.uint64(bond[o, k])
-                            fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(elastic, plastic, expo, corot, half, U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r,
-                                                                       b, np.uint32(code[o, k] - 1), A, par, st)
+                            fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(
+                                elastic, plastic, expo, corot, half, U, k, k + s, 1.0, 1.0, 1.0, exb, eyb, r, b,
+                                np.uint32(code[o, k] - 1), A, par, st)
                             if keep:
                                 sn[b] = s_n
                                 tau[b] = s_t
@@ -219,8 +220,9 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
             for q in range(images.shape[0]):        # image bonds: the bond list (kj = 0: on i only)
                 b = images[q]
                 i, j = bi[b], bj[b]
-                fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(elastic, plastic, expo, corot, half, U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b],
-                                                           b, pid[b], A, par, st)
+                fx, fy, m, s_n, s_t, e_s, e_d = _bond_force(
+                    elastic, plastic, expo, corot, half, U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b], b, pid[b],
+                    A, par, st)
                 if keep:
                     sn[b] = s_n
                     tau[b] = s_t

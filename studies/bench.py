@@ -322,6 +322,7 @@ def main(argv: list[str] | None = None) -> int:
                     "(the issue's target is for 1e7; 0 = skip)")
     ap.add_argument("--no-accuracy", action="store_true", help="skip T1 at equal accuracy against the FEM")
     ap.add_argument("--no-t1", action="store_true", help="skip the T1 timings")
+    ap.add_argument("--triad-size", type=int, default=20_000_000, help="elements of each STREAM triad array")
     ap.add_argument("--out", default=str(ROOT / "reports" / "performance"))
     ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
     args = ap.parse_args(argv)
@@ -332,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else ["?"] * 3
     print(f"load average before the run: {' '.join(load)}", file=sys.stderr)
-    bw, bw2 = stream_triad(1), stream_triad(2)
+    bw, bw2 = stream_triad(1, args.triad_size), stream_triad(2, args.triad_size)
     print(f"STREAM triad: {bw:.2f} GB/s (1 thread), {bw2:.2f} GB/s (2 threads)", file=sys.stderr)
     sizes = ([int(float(v)) for v in args.sizes.split(",")] if args.sizes else
              [1_000, 10_000, 100_000] + ([] if args.quick else [1_000_000]))

@@ -122,7 +122,7 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path):
     import pandas as pd
     from studies import bench
     assert bench.main(["--sizes", "400", "--repeats", "1", "--big", "0", "--no-t1", "--no-accuracy",
-                       "--out", str(tmp_path)]) == 0
+                       "--triad-size", "100000", "--out", str(tmp_path)]) == 0
     df = pd.read_csv(tmp_path / "table.csv")
     assert set(df["kernel"]) == {"structured", "bond_list"} and set(df["threads"]) == {1, 2}
     assert (df["bandwidth_fraction"] > 0).all() and (df["bytes_moved_per_bond"] > df["bytes_per_bond"]).all()
