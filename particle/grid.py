@@ -58,7 +58,7 @@ class GridGroup:
     """One bond group on the grid: per slot (2H, sites) its code (uint8: 0 none, else 1 + parameter
     row) and group bond index (int32, -1 none); the image bonds as positions in the group; the row
     range [lo, hi) of sites holding its bonds; `buf` (H, sites, 3) the bond forces of the two-pass
-    kernel of laws with state."""
+    form of the kernel."""
     code: np.ndarray
     bond: np.ndarray
     images: np.ndarray
@@ -66,8 +66,11 @@ class GridGroup:
     hi: int
     buf: np.ndarray
 
-    def args(self, grid: Grid) -> tuple:
-        """The kernel arguments describing the layout (`grid_kernel.run` after the step arguments)."""
+    def args(self, grid: Grid, two_pass: bool) -> tuple:
+        """The kernel arguments describing the layout (`grid_kernel.run` after the step arguments); the
+        force buffer is allocated on the first call of the two-pass form."""
+        if two_pass and self.buf.shape[0] != grid.half:
+            self.buf = np.zeros((grid.half, grid.sites, 3))
         return (self.lo, self.hi, grid.shift, grid.ex, grid.ey, grid.r0, grid.w, grid.c, self.code, self.bond,
                 self.images, self.buf)
 
@@ -146,7 +149,7 @@ def _group(grid: Grid, g, b, o_of_bond: np.ndarray):
     nx = grid.nx
     lo = int(rows.min() // nx) * nx if len(rows) else 0
     hi = min(S, (int(rows.max() // nx) + 1) * nx) if len(rows) else 0
-    buf = np.zeros((H if g.law.n_state else 0, S, 3))
+    buf = np.zeros((0, 0, 3))
     return GridGroup(code, bond, np.flatnonzero(is_image).astype(np.uint64), lo, hi, buf)
 
 

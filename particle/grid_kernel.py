@@ -7,11 +7,12 @@ strains, spring law and forces as `kernels._bond_kernel`:
     f = (N e + S t, (r/2) S),  N = A sigma(eps),  S = A tau(gam)
     F_k += c_k w_o f,  F_j += c_j w_o (-f_x, -f_y, f_m)
 
-Laws without state (elastic) run in gather form: every site sums c_k w_o f over all 2H offsets, each
-bond evaluated from both ends (the two evaluations are equal bit for bit: du, e and t change sign
-together), so a site writes only its own F and the loop over sites is a straight gather over
-contiguous rows. Laws with state evaluate each bond once (half offsets), storing its force in
-`buf`, then gather F from `buf` in a second pass. Both passes run over blocks of sites, in parallel
+Steps without stored stresses of a law without state (elastic) in small kinematics run in gather
+form: every site sums c_k w_o f over all 2H offsets, each bond evaluated from both ends (the two
+evaluations are equal bit for bit: du, e and t change sign together), so a site writes only its own
+F and the loop over sites is a straight, vectorised gather over contiguous rows. Everything else
+(laws with state, corotational, recorded steps) evaluates each bond once (half offsets), storing
+its force in `buf`, then gathers F from `buf` in a second pass. Both passes run over blocks of sites, in parallel
 when threaded, and sum every F entry in the same order whatever the thread count. Image bonds run
 after as a bond list (acting on their real particle only).
 """
@@ -19,7 +20,6 @@ from __future__ import annotations
 
 import functools
 import math
-import warnings
 
 import numba as nb
 import numpy as np
@@ -29,6 +29,11 @@ from .grid import BLOCK
 from .kernels import _LAW_STAMP, advance, energy_check, energy_scale, external_forces
 
 STATELESS = (materials.ELASTIC,)     # laws the gather form may evaluate twice per bond
+
+
+def two_pass(law_code: int, corotational: bool, store: bool) -> bool:
+    """Whether a call runs the two-pass form (and needs the group's force buffer), not the gather form."""
+    return law_code not in STATELESS or bool(corotational) or bool(store)
 
 
 def known(law_code: int) -> bool:
@@ -76,26 +81,24 @@ def _bond_force(elastic, plastic, expo, corot, half, U, k, j, sgx, sgy, sgr, exb
     return N * nx - S * ny, N * ny + S * nx, half * r * A * s_t, s_n, s_t, e_s, e_d
 
 
-def _make_slots(uniform: bool, corot: bool, keep: bool):
-    """The gather form over one offset's contiguous run of sites for a stateless law, its flags bound
-    at compile time (a separate function, so that the loop vectorises): rows k (uxk...) and k + s
-    (uxj...), slot codes cds, factors c_k; adds c_k w_o f and the stored energy into ax, ay, am, ae."""
+def _make_slots(uniform: bool):
+    """The gather form over one offset's contiguous run of sites for a stateless law in small
+    kinematics, without stored stresses; `uniform` (one parameter row) bound at compile time. A
+    separate function, so that the loop vectorises: rows k (uxk...) and k + s (uxj...), slot codes cds,
+    factors c_k; adds c_k w_o f and the stored energy into ax, ay, am, ae."""
     @nb.njit(cache=True, nogil=True, error_model="numpy")
-    def slots(uxk, uyk, utk, uxj, uyj, utj, cds, cks, bd, ax, ay, am, ae, w, exb, eyb, r, half, A, par, st, sn, tau):
+    def slots(uxk, uyk, utk, uxj, uyj, utj, cds, cks, ax, ay, am, ae, w, exb, eyb, r, half, A, par, st):
         for t in range(np.uint64(cds.shape[0])):      # unsigned: no wrap-around test per access
             cd = cds[t]
             if uniform:
                 p = np.uint32(0)
             else:
                 p = np.uint32(cd - 1) if cd > 0 else np.uint32(0)
-            eps, gam, nx, ny, arm = _strain(corot, uxj[t] - uxk[t], uyj[t] - uyk[t], 0.5 * (utk[t] + utj[t]),
+            eps, gam, nx, ny, arm = _strain(False, uxj[t] - uxk[t], uyj[t] - uyk[t], 0.5 * (utk[t] + utj[t]),
                                             exb, eyb, r)
             s_n, s_t, e_s, e_d = _law(True, False, False, t, p, eps, gam, par, st)
             N, Sh = A * s_n, A * s_t * arm
             kk = cks[t] * w if cd > 0 else 0.0
-            if keep and cd > 0:
-                sn[bd[t]] = s_n
-                tau[bd[t]] = s_t
             ax[t] += kk * (N * nx - Sh * ny)
             ay[t] += kk * (N * ny + Sh * nx)
             am[t] += kk * (half * r * A * s_t)
@@ -103,11 +106,10 @@ def _make_slots(uniform: bool, corot: bool, keep: bool):
     return slots
 
 
-# index 4 uniform + 2 corot + keep; a module global, so that the kernels
-# referring to it keep only plain values in their closure cells (numba's on-disk cache keys on them)
-_SLOTS = tuple(_make_slots(u, c, k) for u in (False, True) for c in (False, True) for k in (False, True))
-# numba types a tuple of functions as first-class function values (an indirect call per offset and block)
-warnings.filterwarnings("ignore", "First-class function type", nb.errors.NumbaExperimentalFeatureWarning)
+# module globals, so that the kernels calling them keep only plain values in their closure cells
+# (numba's on-disk cache keys on them) and load them from the cache too
+_SLOTS_ONE_ROW = _make_slots(True)
+_SLOTS_ROWS = _make_slots(False)
 
 
 def grid_kernel(law_code: int, corotational: bool = False, parallel: bool = False, store: bool = True):
@@ -122,9 +124,7 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
     dissipated, scale, bad), the contract of `kernels._bond_kernel` (n = 0: one force call added into F)."""
     elastic, plastic = law_code == materials.ELASTIC, law_code == materials.PLASTIC
     expo = law_code == materials.CONCRETE_EXP
-    gather = law_code in STATELESS
-    i_rows = 2 * bool(corotational) + bool(store)
-    i_uniform = 4 + i_rows
+    gather = not two_pass(law_code, corotational, store)
     corot, threaded, keep = bool(corotational), bool(parallel), bool(store)
     half = float(arm_factor)
     stamp = _LAW_STAMP
@@ -161,13 +161,12 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
                         cds, cks = code[o, k_lo:k_hi], c[k_lo:k_hi]
                         ax, ay, am, ae = (acc[0, k_lo - k0:k_hi - k0], acc[1, k_lo - k0:k_hi - k0],
                                           acc[2, k_lo - k0:k_hi - k0], acc[3, k_lo - k0:k_hi - k0])
-                        bd = bond[o, k_lo:k_hi]
                         if par.shape[0] == 1:            # one parameter row: p = 0, the loop vectorises
-                            _SLOTS[i_uniform](uxk, uyk, utk, uxj, uyj, utj, cds, cks, bd, ax, ay, am, ae, w, exb,
-                                              eyb, r, half, A, par, st, sn, tau)
+                            _SLOTS_ONE_ROW(uxk, uyk, utk, uxj, uyj, utj, cds, cks, ax, ay, am, ae, w, exb, eyb, r,
+                                           half, A, par, st)
                         else:
-                            _SLOTS[i_rows](uxk, uyk, utk, uxj, uyj, utj, cds, cks, bd, ax, ay, am, ae, w, exb,
-                                           eyb, r, half, A, par, st, sn, tau)
+                            _SLOTS_ROWS(uxk, uyk, utk, uxj, uyj, utj, cds, cks, ax, ay, am, ae, w, exb, eyb, r,
+                                        half, A, par, st)
                     for a in range(k1 - k0):
                         F[k0 + a, 0] += acc[0, a]
                         F[k0 + a, 1] += acc[1, a]
@@ -200,21 +199,25 @@ def _grid_kernel(law_code: int, corotational: bool, parallel: bool, store: bool,
                             buf[o, k, 2] = m
                     es[q] = e_stored
                     ed[q] = e_dissipated
-                for q in nb.prange(nblk):           # pass 2: every site gathers its bonds' forces
-                    k0 = lo + q * block
+                for q in nb.prange(nblk):           # pass 2: every site gathers its bonds' forces, in the
+                    k0 = lo + q * block                 # order of the gather form (offsets o, then -o)
                     k1 = min(hi, k0 + block)
-                    for o in range(H):
+                    acc = np.zeros((3, k1 - k0))
+                    for o in range(2 * H):
                         s, w = shift[o], gw[o]
+                        oh = o % H
+                        sign = 1.0 if o < H else -1.0
+                        back = 0 if o < H else shift[oh]
                         for k in range(max(k0, -s), min(k1, S - s)):
                             kk = c[k] * w if code[o, k] > 0 else 0.0
-                            F[k, 0] += kk * buf[o, k, 0]
-                            F[k, 1] += kk * buf[o, k, 1]
-                            F[k, 2] += kk * buf[o, k, 2]
-                        for k in range(max(k0, s), k1):
-                            kk = c[k] * w if code[o + H, k] > 0 else 0.0
-                            F[k, 0] -= kk * buf[o, k - s, 0]
-                            F[k, 1] -= kk * buf[o, k - s, 1]
-                            F[k, 2] += kk * buf[o, k - s, 2]
+                            a = k - k0
+                            acc[0, a] += sign * (kk * buf[oh, k - back, 0])
+                            acc[1, a] += sign * (kk * buf[oh, k - back, 1])
+                            acc[2, a] += kk * buf[oh, k - back, 2]
+                    for a in range(k1 - k0):
+                        F[k0 + a, 0] += acc[0, a]
+                        F[k0 + a, 1] += acc[1, a]
+                        F[k0 + a, 2] += acc[2, a]
             e_stored = 0.0
             e_dissipated = 0.0
             for q in range(images.shape[0]):        # image bonds: the bond list (kj = 0: on i only)

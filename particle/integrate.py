@@ -114,7 +114,7 @@ class Stepper:
             v_n = V_before if first else 0.5 * (V_before + self.V)
             return State(t, U_n, v_n, kinetic, strain, dissipated, self.external)
         F.fill(0.0)
-        strain, dissipated = m.internal_forces(self.U, F)
+        strain, dissipated = m.internal_forces(self.U, F, store=record)    # stresses kept on records only
         for k, h in enumerate(m.loads.history):
             self.factors[k] = h(t)
         self.external += kernels.external_forces(F.reshape(-1), self.U.reshape(-1), self.load_dofs, self.base,

@@ -122,7 +122,8 @@ class Model:
         (or an elastic copy of them, `elastic_copy_groups`) are g."""
         if self.kernel == "structured":
             run = grid_kernel.grid_kernel(g.law.code, corotational, self.threaded(g), store)
-            return run, (*self.grid_groups[k].args(self.grid), *g.args()[4:])
+            two = grid_kernel.two_pass(g.law.code, corotational, store)
+            return run, (*self.grid_groups[k].args(self.grid, two), *g.args()[4:])
         return kernels.bond_kernel(g.law.code, corotational, self.threaded(g), store), g.args()
 
     def set_threads(self, n: int) -> None:

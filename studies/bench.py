@@ -75,7 +75,7 @@ def layout_bytes(model) -> dict[str, float]:
     `model` = model data read (bond-list arrays, or slot codes, bond indices where a law has state,
     per-site c and per-offset constants), `state` = spring state read and written back, `scratch` =
     written and read again in the step (the structured two-pass force buffer, the bond list's
-    cross-chunk scatter buffer), `particle` = U read and F read and written (72 B a particle; the
+    cross-chunk scatter buffer; for a step without stored stresses), `particle` = U read and F read and written (72 B a particle; the
     structured gather form also copies U into rows, +48 B), all over the bonds of the model."""
     nb_ = max(model.bonds.n, 1)
     n = model.particles.n
@@ -84,7 +84,7 @@ def layout_bytes(model) -> dict[str, float]:
         from particle.grid import model_bytes_per_bond
         data = sum(model_bytes_per_bond(model.grid, gg, g.n, g.law.n_state) * g.n
                    for g, gg in zip(model.groups, model.grid_groups))
-        scratch = sum(gg.buf.nbytes for gg in model.grid_groups)
+        scratch = sum(24.0 * model.grid.half * model.grid.sites for g in model.groups if g.law.n_state)
         particle = (72.0 + (48.0 if any(g.law.n_state == 0 for g in model.groups) else 0.0)) * n
     else:
         data = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes for g in model.groups)
