@@ -28,7 +28,7 @@ from . import materials, perturb
 from .grid import BLOCK
 from .kernels import _LAW_STAMP, advance, energy_check, energy_scale, external_forces
 
-STATELESS = (materials.ELASTIC,)     # laws the gather form may evaluate twice per bond
+STATELESS = (materials.ELASTIC,)     # laws the gather form evaluates (twice per bond; `_make_slots`)
 
 
 def two_pass(law_code: int, corotational: bool, store: bool) -> bool:
@@ -58,15 +58,21 @@ def _law(elastic, plastic, expo, b, p, eps, gam, par, st):
 
 
 @nb.njit(inline="always", error_model="numpy")
+def _strain_small(dux, duy, rot, exb, eyb, r):
+    """(eps, gam) of a bond in small kinematics (module docstring)."""
+    inv_r = 1.0 / r
+    return (dux * exb + duy * eyb) * inv_r, (duy * exb - dux * eyb) * inv_r - rot
+
+
+@nb.njit(inline="always", error_model="numpy")
 def _strain(corot, dux, duy, rot, exb, eyb, r):
-    """(eps, gam, force axes nx, ny, shear arm factor) of a bond (module docstring; corotational: the
-    current bond frame)."""
+    """(eps, gam, force axes nx, ny, shear arm factor) of a bond; corotational: in the current bond frame."""
     if corot:
         dx, dy = r * exb + dux, r * eyb + duy
         l = math.sqrt(dx * dx + dy * dy)
         return (l - r) / r, math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot, dx / l, dy / l, r / l
-    inv_r = 1.0 / r
-    return (dux * exb + duy * eyb) * inv_r, (duy * exb - dux * eyb) * inv_r - rot, exb, eyb, 1.0
+    eps, gam = _strain_small(dux, duy, rot, exb, eyb, r)
+    return eps, gam, exb, eyb, 1.0
 
 
 @nb.njit(inline="always", error_model="numpy")
@@ -82,8 +88,8 @@ def _bond_force(elastic, plastic, expo, corot, half, U, k, j, sgx, sgy, sgr, exb
 
 
 def _make_slots(uniform: bool):
-    """The gather form over one offset's contiguous run of sites for a stateless law in small
-    kinematics, without stored stresses; `uniform` (one parameter row) bound at compile time. A
+    """The gather form over one offset's contiguous run of sites for the elastic law (the one law in
+    STATELESS) in small kinematics, without stored stresses; `uniform` (one parameter row) bound at compile time. A
     separate function, so that the loop vectorises: rows k (uxk...) and k + s (uxj...), slot codes cds,
     factors c_k; adds c_k w_o f and the stored energy into ax, ay, am, ae."""
     @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -94,13 +100,13 @@ def _make_slots(uniform: bool):
                 p = np.uint32(0)
             else:
                 p = np.uint32(cd - 1) if cd > 0 else np.uint32(0)
-            eps, gam, nx, ny, arm = _strain(False, uxj[t] - uxk[t], uyj[t] - uyk[t], 0.5 * (utk[t] + utj[t]),
-                                            exb, eyb, r)
-            s_n, s_t, e_s, e_d = _law(True, False, False, t, p, eps, gam, par, st)
-            N, Sh = A * s_n, A * s_t * arm
+            eps, gam = _strain_small(uxj[t] - uxk[t], uyj[t] - uyk[t], 0.5 * (utk[t] + utj[t]), exb, eyb, r)
+            s_n, s_t = materials.elastic_stress(t, p, eps, gam, par, st)
+            e_s = materials.elastic_energy(t, p, eps, gam, s_n, s_t, par, st)[0]
+            N, Sh = A * s_n, A * s_t
             kk = cks[t] * w if cd > 0 else 0.0
-            ax[t] += kk * (N * nx - Sh * ny)
-            ay[t] += kk * (N * ny + Sh * nx)
+            ax[t] += kk * (N * exb - Sh * eyb)
+            ay[t] += kk * (N * eyb + Sh * exb)
             am[t] += kk * (half * r * A * s_t)
             ae[t] += e_s * (0.5 * A * r * kk)
     return slots
