@@ -99,16 +99,24 @@ class Model:
         if self.moving is None:
             self.moving = MovingDofs(np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
 
-    def use_kernel(self, kind: str = "structured") -> None:
-        """Run the bond forces on the structured lattice (`particle.grid`) where the model allows it,
-        else (or with kind = "bond_list") on the bond list; record the choice and the reason for a
-        fall-back in `choices`. Both give the same forces to round-off."""
-        if kind not in ("structured", "bond_list"):
-            raise ValueError(f"kernel = {kind!r}: one of structured, bond_list")
+    def use_kernel(self, kind: str = "auto") -> None:
+        """Run the bond forces on the structured lattice (`particle.grid`) or on the bond list; record
+        the choice and the reason for a fall-back in `choices`. Both give the same forces to round-off.
+
+        "structured": wherever the layout can express the model; "auto" (the default of `build_model`):
+        the same, but only for models whose laws are all stateless, where the vectorised gather form
+        runs (laws with state run the two-pass form, measured slower than the bond list: T2 212 against
+        145 us a step, T4 367 against 233, CPU time); "bond_list": always the bond list."""
+        if kind not in ("auto", "structured", "bond_list"):
+            raise ValueError(f"kernel = {kind!r}: one of auto, structured, bond_list")
         reason = "bond_list requested" if kind == "bond_list" else ""
         unknown = [g.law.name for g in self.groups if not grid_kernel.known(g.law.code)]
         if not reason and unknown:
             reason = f"spring law {unknown[0]} has no structured kernel"
+        stateful = [g.law.name for g in self.groups if g.law.code not in grid_kernel.STATELESS]
+        if not reason and kind == "auto" and stateful:
+            reason = (f"spring law {stateful[0]} has state: the structured two-pass form is slower than the bond "
+                      "list for it (Model.use_kernel('structured') runs it)")
         grid = groups = None
         if not reason:
             grid, groups, reason = structure(self)
@@ -227,7 +235,7 @@ def build_model(scene: Scene) -> Model:
     }
     model = Model(scene, p, b, groups, fixed, loads, v0, p.spacing * p.thickness,
                   sol.kinematics == "corotational", choices, moving=moving_dofs)
-    model.use_kernel("structured")
+    model.use_kernel("auto")
     return model
 
 

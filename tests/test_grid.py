@@ -47,7 +47,9 @@ def _compare_one_call(model, U: np.ndarray) -> None:
 @pytest.mark.parametrize("scene_file", SHIPPED)
 def test_structured_kernel_gives_the_bond_list_forces_energies_and_state_on_every_shipped_scene(scene_file):
     model = build_model(load_scene(SCENES / scene_file))
-    assert model.kernel == "structured" and model.choices["kernel"] == "structured"      # the default
+    stateless = all(g.law.name == "elastic" for g in model.groups)
+    assert model.choices["kernel"] == ("structured" if stateless else "bond_list")        # the default ("auto")
+    assert stateless or "has state" in model.choices["kernel_fallback_reason"]
     x = model.particles.x
     U = np.column_stack([2e-4 * np.sin(7.0 * x[:, 0]) * x[:, 1], 1e-4 * np.cos(5.0 * x[:, 0] + 3.0 * x[:, 1]),
                          1e-4 * np.sin(11.0 * x[:, 1])])           # bends, stretches, shears (plastic, cracked)
@@ -89,6 +91,7 @@ def test_structured_kernel_on_corotational_dem_and_wide_stencils(solver):
 def test_structured_kernel_on_two_threads_equals_one_bit_for_bit(material):
     from studies.bench import block
     model = build_model(parse_scene(block(90 * 60, material)))
+    model.use_kernel("structured")
     assert model.kernel == "structured" and model.groups[0].n >= model.parallel_min_bonds
     x = model.particles.x
     U = np.column_stack([1e-5 * np.sin(300.0 * x[:, 0]), 3e-3 * x[:, 1], 1e-5 * np.cos(200.0 * x[:, 1])])
