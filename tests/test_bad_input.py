@@ -411,13 +411,15 @@ def test_sigint_during_imports_is_one_line(tmp_path, capsys, monkeypatch):
 @pytest.mark.slow
 def test_sigint_to_a_real_process_during_imports_or_set_up(tmp_path):
     """A real process, interrupted as soon as it has created its output folder (it then imports numba
-    and builds the model): one line, exit 130, no traceback."""
+    and builds the model; a 51 200-particle beam, so that the set-up outlasts any scheduling delay of
+    this test: T1 at 800 particles could finish its whole run first): one line, exit 130, no traceback."""
     import signal
     import subprocess
     import sys
     import time
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "particle.cli", "run", str(T1), "--out", str(out), *SHORT],
+    proc = subprocess.Popen([sys.executable, "-m", "particle.cli", "run", str(T1), "--out", str(out), *SHORT,
+                             "--set", "bodies.beam.spacing=0.0025"],
                             cwd=ROOT, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
     while not out.exists() and time.monotonic() - t0 < 60 and proc.poll() is None:
