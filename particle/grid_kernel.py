@@ -26,7 +26,7 @@ import numpy as np
 
 from . import perturb
 from .grid import BLOCK
-from .kernels import advance, energy_check, energy_scale, external_forces
+from .kernels import finish_step
 from .laws import LAWS, get as get_law, law_energy, law_stress
 from .laws.elastic import elastic_energy, elastic_stress
 from .materials import ELASTIC
@@ -245,11 +245,9 @@ def _grid_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
             stored, dissipated = es.sum(), ed.sum()
             if n == 0:
                 break
-            external += external_forces(Ff, Uf, dofs, base, factors[step], moving_pos, f_prev, u_prev)
-            kinetic = advance(U, V, F, inv, free, dt, n0 + step == 0)
-            total = kinetic + stored + dissipated
-            scale = energy_scale(n0 + step, total, scale, dofs, f_prev, inv, free, dt)
-            bad = energy_check(n0 + step, total, external, scale)
+            external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv, free, dt, dofs, base,
+                                                        factors[step], moving_pos, f_prev, u_prev, scale, external,
+                                                        stored, dissipated)
             if bad:
                 return step + 1, external, kinetic, stored, dissipated, scale, bad
         return n, external, kinetic, stored, dissipated, scale, 0

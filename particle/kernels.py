@@ -152,15 +152,26 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
             stored, dissipated = es.sum(), ed.sum()
             if n == 0:
                 break
-            external += external_forces(Ff, Uf, dofs, base, factors[step], moving_pos, f_prev, u_prev)
-            kinetic = advance(U, V, F, inv, free, dt, n0 + step == 0)
-            total = kinetic + stored + dissipated
-            scale = energy_scale(n0 + step, total, scale, dofs, f_prev, inv, free, dt)
-            bad = energy_check(n0 + step, total, external, scale)
+            external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv, free, dt, dofs, base,
+                                                        factors[step], moving_pos, f_prev, u_prev, scale, external,
+                                                        stored, dissipated)
             if bad:
                 return step + 1, external, kinetic, stored, dissipated, scale, bad
         return n, external, kinetic, stored, dissipated, scale, 0
     return run
+
+
+@nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def finish_step(step, U, V, F, Ff, Uf, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
+                external, stored, dissipated):
+    """The rest of a compiled time step once the bond forces are in F (every kernel's n > 0 contract):
+    loads (`external_forces`), leapfrog (`advance`), the energy scale and check. Returns (external work,
+    kinetic energy, scale, bad)."""
+    external += external_forces(Ff, Uf, dofs, base, factors, moving_pos, f_prev, u_prev)
+    kinetic = advance(U, V, F, inv, free, dt, step == 0)
+    total = kinetic + stored + dissipated
+    scale = energy_scale(step, total, scale, dofs, f_prev, inv, free, dt)
+    return external, kinetic, scale, energy_check(step, total, external, scale)
 
 
 @nb.njit(cache=True, nogil=True)
