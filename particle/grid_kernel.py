@@ -130,7 +130,7 @@ def _grid_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
     block = BLOCK
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
-    def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
+    def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
             lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images, buf,
             bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
         S = U.shape[0]
@@ -245,7 +245,7 @@ def _grid_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
             stored, dissipated = es.sum(), ed.sum()
             if n == 0:
                 break
-            external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv, free, dt, dofs, base,
+            external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base,
                                                         factors[step], moving_pos, f_prev, u_prev, scale, external,
                                                         stored, dissipated)
             if bad:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
+from . import kernels, multistep
 from .driver import Unstable, run_steps  # noqa: F401  (run_steps: the shared driver's loop, re-exported for tests)
 from .model import Model
 from .probes import State
@@ -36,9 +36,11 @@ class Stepper:
         self.U = np.zeros((m.particles.n, 3)) if self.U is None else self.U
         self.V = m.v0.copy() if self.V is None else self.V
         self.F = np.zeros_like(self.U)
-        self.inv = 1.0 / m.particles.inertia
-        self.free = np.ones_like(self.U)
-        self.free.ravel()[m.fixed] = 0.0
+        self.mass = np.ascontiguousarray(m.particles.inertia, float)
+        self.inv = 1.0 / self.mass
+        free = np.ones_like(self.U)
+        free.ravel()[m.fixed] = 0.0
+        self.inv_free = self.inv * free                  # 1/m on free dofs, 0 on held ones
         moving = m.moving.dofs
         self.moving = moving
         ramped = m.moving.ramp > 0.0
@@ -57,38 +59,49 @@ class Stepper:
             self.u_prev = np.zeros(len(self.load_dofs))
 
     def steps(self, n: int) -> None:
-        """Advance n steps without records: one compiled call for a model of one bond group (the
-        same operations in the same order as `step`, so the same numbers), else `step` n times."""
+        """Advance n steps without records: one compiled call (the same operations in the same order as
+        `step`, so the same numbers) where `_compilable`, else `step` n times."""
         while n > 0 and self._ramping():                # ramp: Python steps
             self.step(False)
             n -= 1
         if n <= 0:
             return
-        if len(self.model.groups) != 1:
+        if not self._compilable():
             for _ in range(n):
                 self.step(False)
             return
         self._compiled(n, store=False)
+
+    def _compilable(self) -> bool:
+        """Whether runs of steps compile: a model of one bond group, or of several that `multistep`
+        steps (serial bond-list groups, `Model.group_key`)."""
+        m = self.model
+        return len(m.groups) == 1 or (len(m.groups) > 1 and
+                                      all(m.group_key(g, m.corotational, False) is not None for g in m.groups))
 
     def _ramping(self) -> bool:
         """Whether a support ramp still needs the Python step (`_ramp_velocity`) at this step."""
         return bool(self.ramps) and (self.n - 1) * self.dt < self.ramp_end
 
     def _compiled(self, n: int, store: bool) -> tuple[float, float, float]:
-        """n steps in one compiled call of the model's one bond group (its kernel's n > 0 contract);
-        `store` keeps the bond stresses of the last step. Returns the kinetic, strain and dissipated
-        energy of the last step; aborts as `_check` does."""
+        """n steps in one compiled call: the kernel of a model's one bond group (its n > 0 contract),
+        or the loop over the group kernels of `multistep`; `store` keeps the bond stresses of the last
+        step. Returns the kinetic, strain and dissipated energy of the last step; aborts as `_check` does."""
         m = self.model
-        g = m.groups[0]
-        run, args = m.force_kernel(0, g, m.corotational, store)
         hist, t0, dt = m.loads.history, self.n * self.dt, self.dt
         factors = np.empty((n, len(hist)))
         for k, h in enumerate(hist):
             factors[:, k] = [h((self.n + s) * dt) for s in range(n)] if n > 1 else h(t0)
-        done, self.external, kinetic, strain, dissipated, self.scale, bad = run(
-            n, self.n, self.U, self.V, self.F, self.inv, self.free, dt, self.load_dofs, self.base, factors,
-            self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external, *args, m.area, g.par, g.st,
-            g.sn, g.tau)
+        head = (n, self.n, self.U, self.V, self.F, self.inv_free, self.mass, dt, self.load_dofs, self.base, factors,
+                self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external)
+        calls = [(m.force_kernel(k, g, m.corotational, store), g) for k, g in enumerate(m.groups)]
+        groups = [(*args, m.area, g.par, g.st, g.sn, g.tau) for (_, args), g in calls]
+        if len(calls) == 1:
+            out = calls[0][0][0](*head, *groups[0])
+        else:
+            keys = tuple(m.group_key(g, m.corotational, store) for g in m.groups)
+            out = multistep.step_kernel(keys)(*head, *groups)
+        done, self.external, kinetic, strain, dissipated, self.scale, bad = out
         self.n += done - 1
         if bad:
             self._check(self.n * self.dt, kinetic, strain, dissipated)
@@ -96,11 +109,11 @@ class Stepper:
         return kinetic, strain, dissipated
 
     def step(self, record: bool) -> State | None:
-        """Advance from t_n to t_(n+1); return the state at t_n if `record`. A recorded step of a model
-        of one bond group outside a ramp is one compiled step (the same operations)."""
+        """Advance from t_n to t_(n+1); return the state at t_n if `record`. A recorded step outside a
+        ramp is one compiled step (the same operations)."""
         m, F, t = self.model, self.F, self.n * self.dt
         first = self.n == 0
-        if record and len(m.groups) == 1 and not self._ramping():
+        if record and self._compilable() and not self._ramping():
             U_n, V_before = self.U.copy(), self.V.copy()
             kinetic, strain, dissipated = self._compiled(1, store=True)
             v_n = V_before if first else 0.5 * (V_before + self.V)
@@ -115,7 +128,7 @@ class Stepper:
             self._ramp_velocity(t)
         if record:
             U_n, V_before = self.U.copy(), self.V.copy()
-        kinetic = kernels.advance(self.U, self.V, F, self.inv, self.free, self.dt, first)
+        kinetic = kernels.advance(self.U, self.V, F, self.inv_free, self.mass, self.dt, first)
         self._check(t, kinetic, strain, dissipated)
         self.n += 1
         if not record:
@@ -137,8 +150,8 @@ class Stepper:
     def _check(self, t, kinetic, strain, dissipated) -> None:
         """Abort on the energy check of `kernels.energy_check`, naming step, time and particle."""
         total = kinetic + strain + dissipated
-        self.scale = kernels.energy_scale(self.n, total, self.scale, self.load_dofs, self.f_prev, self.inv,
-                                          self.free, self.dt)
+        self.scale = kernels.energy_scale(self.n, total, self.scale, self.load_dofs, self.f_prev, self.inv_free,
+                                          self.dt)
         code = kernels.energy_check(self.n, total, self.external, self.scale)
         if code:
             bad = ("non-finite energy (displacement or force is NaN or inf)" if code == 1 else

@@ -21,6 +21,9 @@ import numba as nb
 import numpy as np
 
 from . import perturb
+from numba.core import types
+from numba.extending import overload
+
 from .laws import get as get_law, law_energy, law_stress
 
 
@@ -60,7 +63,7 @@ def bond_kernel(law: str, corotational: bool = False, parallel: bool = False, st
 def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_factor: float):
     """The compiled kernel of one spring law (named in `particle.laws`):
 
-    run(n, n0, U, V, F, inv_inertia, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
+    run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
         external, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
     -> (steps done, external work, kinetic, strain, dissipated energy [J], scale, bad).
 
@@ -85,74 +88,18 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
     stamp = get_law(law).stamp
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
-    def run(n, n0, U, V, F, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
+    def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
             starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
-        nc = (starts.shape[0] - 1 if threaded else 1) + 0 * len(stamp)    # stamp: a cell, see above
-        kinetic = stored = dissipated = 0.0
+        kinetic = stored = dissipated = 0.0 * len(stamp)      # stamp: a cell, see above
         Ff, Uf = F.reshape(-1), U.reshape(-1)
         for step in range(max(n, 1)):
             if n > 0:
                 F[:] = 0.0
-            es = np.zeros(nc)
-            ed = np.zeros(nc)
-            for t in nb.prange(nc):
-                e_stored = 0.0
-                e_dissipated = 0.0
-                for part in range(2 if threaded else 1):
-                    lo = (starts[t] if part == 0 else mids[t]) if threaded else np.uint64(0)
-                    hi = (mids[t] if part == 0 else starts[t + 1]) if threaded else np.uint64(bi.shape[0])
-                    for b in range(lo, hi):             # unsigned: no negative-index wrap-around per access
-                        i, j = bi[b], bj[b]
-                        exb, eyb, r = ex[b], ey[b], r0[b]
-                        dux = sx[b] * U[j, 0] - U[i, 0]
-                        duy = sy[b] * U[j, 1] - U[i, 1]
-                        rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
-                        if corot:
-                            dx, dy = r * exb + dux, r * eyb + duy
-                            l = math.sqrt(dx * dx + dy * dy)
-                            eps = (l - r) / r
-                            gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
-                            nx, ny, arm = dx / l, dy / l, r / l
-                        else:
-                            inv_r = 1.0 / r
-                            eps = (dux * exb + duy * eyb) * inv_r
-                            gam = (duy * exb - dux * eyb) * inv_r - rot
-                            nx, ny, arm = exb, eyb, 1.0
-                        p = pid[b]
-                        s_n, s_t = law_stress(name, b, p, eps, gam, par, st, dt)     # one law compiled
-                        e_s, e_d = law_energy(name, b, p, eps, gam, s_n, s_t, par, st)
-                        if keep:
-                            sn[b] = s_n
-                            tau[b] = s_t
-                        vol = 0.5 * A * r * (ki[b] + kj[b])
-                        e_stored += e_s * vol
-                        e_dissipated += e_d * vol
-                        N, S = A * s_n, A * s_t * arm
-                        fx, fy, m = N * nx - S * ny, N * ny + S * nx, half * r * A * s_t
-                        c, d = ki[b], kj[b]
-                        F[i, 0] += c * fx
-                        F[i, 1] += c * fy
-                        F[i, 2] += c * m
-                        if part == 0:
-                            F[j, 0] -= d * sx[b] * fx
-                            F[j, 1] -= d * sy[b] * fy
-                            F[j, 2] += d * sr[b] * m
-                        else:
-                            q = coff[t] + (b - mids[t])
-                            C[q, 0] = -d * sx[b] * fx
-                            C[q, 1] = -d * sy[b] * fy
-                            C[q, 2] = d * sr[b] * m
-                es[t] = e_stored
-                ed[t] = e_dissipated
-            for t in range(nc if threaded else 0):
-                for b in range(mids[t], starts[t + 1]):
-                    q = coff[t] + (b - mids[t])
-                    for k in range(3):
-                        F[bj[b], k] += C[q, k]
-            stored, dissipated = es.sum(), ed.sum()
+            stored, dissipated = group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi,
+                                              bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau)
             if n == 0:
                 break
-            external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv, free, dt, dofs, base,
+            external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base,
                                                         factors[step], moving_pos, f_prev, u_prev, scale, external,
                                                         stored, dissipated)
             if bad:
@@ -161,21 +108,112 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
     return run
 
 
+def group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
+                 ki, kj, pid, A, par, st, sn, tau):
+    """Compiled code only: add the forces and moments of one bond group at U into F and return its
+    (stored, dissipated) energy [J] (eq. 3, module docstring). `name` (the law), `corot`, `threaded` and
+    `keep` (write sn, tau) are compile-time constants; `half` is the moment arm / r0. Serial: one pass
+    over the bonds in order. Threaded: the chunks of `chunk_layout` in parallel; a thread writes the
+    forces on the particles its chunk owns straight into F and the j-forces of its cross bonds into C,
+    scattered into F afterwards (no races, no per-bond test)."""
+    raise NotImplementedError
+
+
+def _literal(*args) -> tuple | None:
+    """The literal values of numba argument types, or None if one is not a literal."""
+    if not all(isinstance(a, (types.StringLiteral, types.BooleanLiteral)) for a in args):
+        return None
+    return tuple(a.literal_value for a in args)
+
+
+@overload(group_forces, prefer_literal=True, inline="always")
+def _group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
+                  ki, kj, pid, A, par, st, sn, tau):
+    flags = _literal(name, corot, threaded, keep)
+    if flags is None:
+        return None
+    law, corot_, threaded_, keep_ = flags
+    get_law(law)
+
+    def impl(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
+             ki, kj, pid, A, par, st, sn, tau):
+        nc = starts.shape[0] - 1 if threaded_ else 1
+        es = np.zeros(nc)
+        ed = np.zeros(nc)
+        for t in nb.prange(nc):
+            e_stored = 0.0
+            e_dissipated = 0.0
+            for part in range(2 if threaded_ else 1):
+                lo = (starts[t] if part == 0 else mids[t]) if threaded_ else np.uint64(0)
+                hi = (mids[t] if part == 0 else starts[t + 1]) if threaded_ else np.uint64(bi.shape[0])
+                for b in range(lo, hi):             # unsigned: no negative-index wrap-around per access
+                    i, j = bi[b], bj[b]
+                    exb, eyb, r = ex[b], ey[b], r0[b]
+                    dux = sx[b] * U[j, 0] - U[i, 0]
+                    duy = sy[b] * U[j, 1] - U[i, 1]
+                    rot = 0.5 * (U[i, 2] + sr[b] * U[j, 2])
+                    if corot_:
+                        dx, dy = r * exb + dux, r * eyb + duy
+                        l = math.sqrt(dx * dx + dy * dy)
+                        eps = (l - r) / r
+                        gam = math.atan2(exb * dy - eyb * dx, exb * dx + eyb * dy) - rot
+                        nx, ny, arm = dx / l, dy / l, r / l
+                    else:
+                        inv_r = 1.0 / r
+                        eps = (dux * exb + duy * eyb) * inv_r
+                        gam = (duy * exb - dux * eyb) * inv_r - rot
+                        nx, ny, arm = exb, eyb, 1.0
+                    p = pid[b]
+                    s_n, s_t = law_stress(law, b, p, eps, gam, par, st, dt)     # one law compiled
+                    e_s, e_d = law_energy(law, b, p, eps, gam, s_n, s_t, par, st)
+                    if keep_:
+                        sn[b] = s_n
+                        tau[b] = s_t
+                    vol = 0.5 * A * r * (ki[b] + kj[b])
+                    e_stored += e_s * vol
+                    e_dissipated += e_d * vol
+                    N, S = A * s_n, A * s_t * arm
+                    fx, fy, m = N * nx - S * ny, N * ny + S * nx, half * r * A * s_t
+                    c, d = ki[b], kj[b]
+                    F[i, 0] += c * fx
+                    F[i, 1] += c * fy
+                    F[i, 2] += c * m
+                    if part == 0:
+                        F[j, 0] -= d * sx[b] * fx
+                        F[j, 1] -= d * sy[b] * fy
+                        F[j, 2] += d * sr[b] * m
+                    else:
+                        q = coff[t] + (b - mids[t])
+                        C[q, 0] = -d * sx[b] * fx
+                        C[q, 1] = -d * sy[b] * fy
+                        C[q, 2] = d * sr[b] * m
+            es[t] = e_stored
+            ed[t] = e_dissipated
+        for t in range(nc if threaded_ else 0):
+            for b in range(mids[t], starts[t + 1]):
+                q = coff[t] + (b - mids[t])
+                for k in range(3):
+                    F[bj[b], k] += C[q, k]
+        stored, dissipated = es.sum(), ed.sum()
+        return stored, dissipated
+    return impl
+
+
 @nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def finish_step(step, U, V, F, Ff, Uf, inv, free, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
+def finish_step(step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
                 external, stored, dissipated):
     """The rest of a compiled time step once the bond forces are in F (every kernel's n > 0 contract):
     loads (`external_forces`), leapfrog (`advance`), the energy scale and check. Returns (external work,
     kinetic energy, scale, bad)."""
     external += external_forces(Ff, Uf, dofs, base, factors, moving_pos, f_prev, u_prev)
-    kinetic = advance(U, V, F, inv, free, dt, step == 0)
+    kinetic = advance(U, V, F, inv_free, mass, dt, step == 0)
     total = kinetic + stored + dissipated
-    scale = energy_scale(step, total, scale, dofs, f_prev, inv, free, dt)
+    scale = energy_scale(step, total, scale, dofs, f_prev, inv_free, dt)
     return external, kinetic, scale, energy_check(step, total, external, scale)
 
 
 @nb.njit(cache=True, nogil=True)
-def energy_scale(step, total, scale, dofs, f_load, inv_inertia, free, dt):
+def energy_scale(step, total, scale, dofs, f_load, inv_free, dt):
     """The energy scale of `energy_check`: the largest of the energy at step 0 (initial velocities),
     the previous scale and the half-step kinetic energy of the loads at this step,
     sum_d free_d dt^2 f_d^2 / (8 m_d). That is the kinetic energy that v_n = v(n - 1/2) + dt/2 a_n
@@ -184,11 +222,11 @@ def energy_scale(step, total, scale, dofs, f_load, inv_inertia, free, dt):
     which grows exponentially, still crosses the bound."""
     if step == 0:
         scale = total
-    flat_inv, flat_free = inv_inertia.reshape(-1), free.reshape(-1)
+    flat = inv_free.reshape(-1)
     half = 0.0
     for p in range(dofs.shape[0]):
         d = dofs[p]
-        half += flat_free[d] * flat_inv[d] * f_load[p] * f_load[p]
+        half += flat[d] * f_load[p] * f_load[p]
     half *= 0.125 * dt * dt
     return max(scale, half)
 
@@ -206,23 +244,28 @@ def energy_check(step, total, external, scale):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def advance(U, V, F, inv_inertia, free, dt, first):
-    """Central differences (leapfrog): a = F/m on free dofs; V holds v(n - 1/2) on entry.
+def advance(U, V, F, inv_free, mass, dt, first):
+    """Central differences (leapfrog): a = F/m on free dofs (inv_free = 1/m on free dofs, 0 on held
+    ones; mass = m on every dof); V holds v(n - 1/2) on entry.
 
-    Returns the kinetic energy at t_n with v_n = v(n - 1/2) + dt/2 a_n; leaves V = v(n + 1/2) and
-    U = u(n + 1). On the first step V holds v_0 and is first shifted to v(-1/2) = v_0 - dt/2 a_0.
+    Returns the kinetic energy at t_n, sum 1/2 m v_n^2 with v_n = v(n - 1/2) + dt/2 a_n; leaves
+    V = v(n + 1/2) and U = u(n + 1). On the first step V holds v_0 and is first shifted to
+    v(-1/2) = v_0 - dt/2 a_0.
     """
-    ke = 0.0
     n, k = U.shape
+    ke = 0.0
+    h = 0.5 * dt
     for p in range(n):
         for d in range(k):
-            a = F[p, d] * inv_inertia[p, d] * free[p, d]
+            a = F[p, d] * inv_free[p, d]
+            v = V[p, d]
             if first:
-                V[p, d] -= 0.5 * dt * a
-            v_half = V[p, d] + 0.5 * dt * a
-            ke += 0.5 * v_half * v_half / inv_inertia[p, d]
-            V[p, d] += dt * a
-            U[p, d] += dt * V[p, d]
+                v -= h * a
+            v_half = v + h * a
+            ke += 0.5 * v_half * v_half * mass[p, d]
+            v += dt * a
+            V[p, d] = v
+            U[p, d] += dt * v
     return ke
 
 

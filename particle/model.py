@@ -125,6 +125,13 @@ class Model:
         self.choices["kernel"] = self.kernel
         self.choices["kernel_fallback_reason"] = reason or None
 
+    def group_key(self, g: BondGroup, corotational: bool, store: bool) -> tuple[str, bool, bool, float] | None:
+        """(law, corotational, store, moment arm / r0) of group g's forces in a compiled multi-group step
+        (`multistep`), or None where that step does not apply (the structured kernel, or threads)."""
+        if self.kernel == "structured" or self.threaded(g):
+            return None
+        return g.law.code, bool(corotational), bool(store), perturb.factor("moment_arm")
+
     def force_kernel(self, k: int, g: BondGroup, corotational: bool, store: bool):
         """(compiled kernel, its arguments after the step arguments up to A) for group k, whose bonds
         (or an elastic copy of them, `elastic_copy_groups`) are g."""

@@ -17,7 +17,8 @@ def _python_steps(self, n):
 
 @pytest.mark.parametrize("scene_file, t_end", [("steel_beam_elastic.toml", 0.004),      # a load history
                                                ("steel_beam_plastic.toml", 0.004),      # spring state
-                                               ("tension_plate.toml", 0.002)])          # moving supports
+                                               ("tension_plate.toml", 0.002),           # moving supports
+                                               ("rc_beam.toml", 0.002)])                # two bond groups
 def test_compiled_runs_of_steps_equal_the_python_step_loop_bit_for_bit(scene_file, t_end, monkeypatch):
     # Stepper.steps does Stepper.step's operations in the same order, so every recorded number is equal
     scene = load_scene(SCENES / scene_file, [f"solver.t_end={t_end}"])
@@ -75,16 +76,20 @@ def test_plain_lanczos_bounds_the_arpack_omega_max_from_above_closely():
 
 
 def test_an_elastic_scene_compiles_no_inelastic_law(tmp_path):
-    # "simulate only the effects a scene calls for": the kernel is specialised on its law at compile time;
-    # an empty numba cache makes the fresh process compile what it runs
+    # "simulate only the effects a scene calls for": the kernel is specialised on its law at compile time
+    # (the law inlined into it); the laws of the kernels compiled in a fresh process with an empty numba
+    # cache are the laws the scene uses
     import os
     import subprocess
     import sys
-    code = ("from particle.run import simulate; from particle.scene import load_scene; from particle import materials; "
+    code = ("import gc; from numba.core.dispatcher import Dispatcher; from particle.run import simulate; "
+            "from particle.scene import load_scene; from particle.laws import LAWS; "
             f"simulate(load_scene({str(SCENES / 'steel_beam_elastic.toml')!r}, ['solver.t_end=1e-4']), progress=False); "
-            "print(len(materials.elastic_stress.signatures), len(materials.plastic_stress.signatures), "
-            "len(materials.concrete_stress.signatures))")
+            "ks = [d for d in gc.get_objects() if isinstance(d, Dispatcher) and d.py_func.__name__ == 'run' "
+            "and d.signatures]; "
+            "print(len(ks), sorted({c.cell_contents for d in ks for c in (d.py_func.__closure__ or ()) "
+            "if isinstance(c.cell_contents, str) and c.cell_contents in LAWS}))")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env=env).stdout.split()
-    assert out == ["1", "0", "0"]
+                         env=env).stdout.strip()
+    assert out.split(" ", 1)[1] == "['elastic']" and int(out.split(" ", 1)[0]) >= 1, out

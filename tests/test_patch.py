@@ -169,12 +169,12 @@ def test_central_difference_update_order_on_an_oscillator():
     k, mass, dt, n = 4.0, 1.0, 0.05, 400
     w = np.sqrt(k / mass)
     U, V, F = np.zeros((1, 1)), np.ones((1, 1)), np.zeros((1, 1))
-    inv, free = np.full((1, 1), 1 / mass), np.ones((1, 1))
+    inv_free, m = np.full((1, 1), 1 / mass), np.full((1, 1), mass)
     us, kes = [], []
     for step in range(n):
         F[0, 0] = -k * U[0, 0]
         us.append(U[0, 0])
-        kes.append(kernels.advance(U, V, F, inv, free, dt, step == 0))
+        kes.append(kernels.advance(U, V, F, inv_free, m, dt, step == 0))
     t = dt * np.arange(n)
     wt = 2 / dt * np.arcsin(w * dt / 2)
     amp = 1.0 / (w * np.sqrt(1 - (w * dt / 2) ** 2))

@@ -9,6 +9,11 @@ energy are computed alike for every law. State lives in a per-bond array `st` of
 that only laws with state allocate ("simulate only the effects a scene calls for"); its last column
 is the dissipated energy density [J/m3].
 
+Laws are inlined into the kernels (`inline="always"`) and read their row and state first, compute in
+scalar code, and write their state last: an array read or written inside a branch of an inlined
+function keeps a reference-count update (two atomic calls) per bond in the compiled loop, which made
+an elastic-plastic bond 14 times dearer in a micro-benchmark (46 against 3.3 ns per bond).
+
 The kernel reaches a law's compiled functions through `law_stress` / `law_energy` with the law's
 name as a compile-time string: the name is all the kernel's closure holds, so numba's disk cache
 keys on it and still hits (a compiled function in a closure cell would not: numba pickles it with a
@@ -123,7 +128,7 @@ def _literal_law(name) -> Law | None:
     return get(name.literal_value) if isinstance(name, types.StringLiteral) else None
 
 
-@overload(law_stress, prefer_literal=True)
+@overload(law_stress, prefer_literal=True, inline="always")
 def _law_stress(name, b, p, eps, gam, par, st, dt):
     law = _literal_law(name)
     if law is None:
@@ -135,7 +140,7 @@ def _law_stress(name, b, p, eps, gam, par, st, dt):
     return impl
 
 
-@overload(law_energy, prefer_literal=True)
+@overload(law_energy, prefer_literal=True, inline="always")
 def _law_energy(name, b, p, eps, gam, sn, tau, par, st):
     law = _literal_law(name)
     if law is None:

@@ -14,7 +14,7 @@ from ..scene import Material
 from . import Law, register
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _envelope(k, E, ft, Es, expo):
     """Tensile envelope of the normal concrete spring at the largest strain k: linear to ft at
     et = ft/E, then softening with initial slope Es, d = k - et:
@@ -34,7 +34,7 @@ def _envelope(k, E, ft, Es, expo):
     return ft - Es * d, 0.5 * ft * et + ft * d - 0.5 * Es * d * d
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def concrete_stress(b, p, eps, gam, par, st, expo):
     """Concrete springs (paper Fig. 28). par = (E, G, ft, fc, Es, c, tan phi, c_residual, fades).
 
@@ -43,76 +43,79 @@ def concrete_stress(b, p, eps, gam, par, st, expo):
     tensile strain); a fully opened spring carries no tension but closes again in compression.
     Shear: Mohr-Coulomb  |tau| <= max(c - sigma tan phi, 0), perfectly plastic (st2 = plastic shear);
     after the first failure (st3 = 1) the cohesion drops to c_residual, and past the tensile peak it
-    fades with the softening envelope (c sigma_env / ft; kept if fades = 0), so an open crack transmits only friction. st4 = plastic work density,
-    st5 = last shear stress. As the limit moves with sigma, the shear dissipation is booked as the work
-    in minus the change of stored energy, (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit).
+    fades with the softening envelope (c sigma_env / ft; kept if fades = 0), so an open crack transmits
+    only friction. st4 = plastic work density, st5 = last shear stress. As the limit moves with sigma,
+    the shear dissipation is booked as the work in minus the change of stored energy,
+    (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit). Row and state are read first and
+    written last (scalar code between: `particle.laws`).
     """
-    E, G = par[p, 0], par[p, 1]
-    ee = eps - st[b, 0]
+    E, G, ft, fc, Es, c0, tanphi, cres, fades = (par[p, 0], par[p, 1], par[p, 2], par[p, 3], par[p, 4], par[p, 5],
+                                                 par[p, 6], par[p, 7], par[p, 8])
+    ep, k, gp, failed, w, t_last = st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5]
+    ee = eps - ep
     if ee >= 0.0:
-        if ee > st[b, 1]:
-            st[b, 1] = ee
-        k = st[b, 1]
-        env, _ = _envelope(k, E, par[p, 2], par[p, 4], expo)
+        if ee > k:
+            k = ee
+        env, _ = _envelope(k, E, ft, Es, expo)
         s = env / k * ee if k > 0.0 else 0.0
     else:
         s = E * ee
-        if s < -par[p, 3]:
-            dp = (s + par[p, 3]) / E
-            st[b, 0] += dp
-            st[b, 4] -= par[p, 3] * dp
-            s = -par[p, 3]
-    c = par[p, 7] if st[b, 3] > 0.0 else par[p, 5]
-    k = st[b, 1]
-    if par[p, 2] <= 0.0:                        # no tensile strength (a cut weakened to 0): no cohesion
+        if s < -fc:
+            dp = (s + fc) / E
+            ep += dp
+            w -= fc * dp
+            s = -fc
+    c = cres if failed > 0.0 else c0
+    if ft <= 0.0:                               # no tensile strength (a cut weakened to 0): no cohesion
         c = 0.0
-    elif par[p, 8] > 0.0 and k > par[p, 2] / E:  # cohesion fades with the tensile softening
-        c *= _envelope(k, E, par[p, 2], par[p, 4], expo)[0] / par[p, 2]
-    lim = c - s * par[p, 6]
+    elif fades > 0.0 and k > ft / E:            # cohesion fades with the tensile softening
+        c *= _envelope(k, E, ft, Es, expo)[0] / ft
+    lim = c - s * tanphi
     if lim < 0.0:
         lim = 0.0
-    t = G * (gam - st[b, 2])
+    t = G * (gam - gp)
     if t > lim or t < -lim:
         sign = 1.0 if t > 0.0 else -1.0
-        st[b, 2] += (t - sign * lim) / G
-        st[b, 4] += 0.5 * (st[b, 5] + sign * lim) * (t - sign * lim) / G
-        st[b, 3] = 1.0
+        gp += (t - sign * lim) / G
+        w += 0.5 * (t_last + sign * lim) * (t - sign * lim) / G
+        failed = 1.0
         t = sign * lim
-    st[b, 5] = t
+    st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5] = ep, k, gp, failed, w, t
     return s, t
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def concrete_energy(b, p, eps, gam, sn, tau, par, st, expo):
     """Stored: 1/2 sn^2 / E_secant (tension) or / E, plus 1/2 tau^2 / G. Dissipated: plastic work plus
     the tensile work released, W_envelope(k) - 1/2 sigma_env(k) k."""
-    E = par[p, 0]
-    env, work = _envelope(st[b, 1], E, par[p, 2], par[p, 4], expo)
+    E, G, ft, Es = par[p, 0], par[p, 1], par[p, 2], par[p, 4]
+    k, w = st[b, 1], st[b, 4]
+    env, work = _envelope(k, E, ft, Es, expo)
     if sn > 0.0:
-        stored = 0.5 * sn * sn * st[b, 1] / env if env > 0.0 else 0.0
+        stored = 0.5 * sn * sn * k / env if env > 0.0 else 0.0
     else:
         stored = 0.5 * sn * sn / E
-    if par[p, 1] > 0.0:
-        stored += 0.5 * tau * tau / par[p, 1]
-    return stored, st[b, 4] + work - 0.5 * env * st[b, 1]
+    if G > 0.0:
+        stored += 0.5 * tau * tau / G
+    return stored, w + work - 0.5 * env * k
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def linear_stress(b, p, eps, gam, par, st, dt):
     return concrete_stress(b, p, eps, gam, par, st, False)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def linear_energy(b, p, eps, gam, sn, tau, par, st):
     return concrete_energy(b, p, eps, gam, sn, tau, par, st, False)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def exponential_stress(b, p, eps, gam, par, st, dt):
     return concrete_stress(b, p, eps, gam, par, st, True)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def exponential_energy(b, p, eps, gam, sn, tau, par, st):
     return concrete_energy(b, p, eps, gam, sn, tau, par, st, True)
 

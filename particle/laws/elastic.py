@@ -7,12 +7,12 @@ from ..scene import Material
 from . import Law, register
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def elastic_stress(b, p, eps, gam, par, st, dt):
     return par[p, 0] * eps, par[p, 1] * gam
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def elastic_energy(b, p, eps, gam, sn, tau, par, st):
     return 0.5 * (sn * eps + tau * gam), 0.0
 

@@ -31,7 +31,7 @@ from . import Law, register
 SQRT3 = math.sqrt(3.0)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def rate_factor(x_prev, x, scale, D, inv_q, dt):
     """Cowper-Symonds factor 1 + (|x - x_prev| scale / (dt D))^(1/q); 1 if inv_q = 0 or dt = 0."""
     if inv_q <= 0.0 or dt <= 0.0:
@@ -39,7 +39,7 @@ def rate_factor(x_prev, x, scale, D, inv_q, dt):
     return 1.0 + (abs(x - x_prev) * scale / (dt * D)) ** inv_q
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def hardening_return(trial, K, y0, H, R, kappa):
     """(stress, plastic increment dl >= 0) of one spring."""
     y = (y0 + H * kappa) * R
@@ -51,34 +51,37 @@ def hardening_return(trial, K, y0, H, R, kappa):
     return (s if trial > 0.0 else -s), dl
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def hardening_stress(b, p, eps, gam, par, st, dt):
-    """state = (eps_p, gam_p, kappa normal, kappa shear, last eps, last gam, dissipated density)."""
-    E, G, H, Hs, D, iq = par[p, 0], par[p, 1], par[p, 5], par[p, 6], par[p, 7], par[p, 8]
-    R = rate_factor(st[b, 4], eps, 1.0, D, iq, dt)
-    Rs = rate_factor(st[b, 5], gam, 1.0 / SQRT3, D, iq, dt)
-    s_old, t_old = E * (st[b, 4] - st[b, 0]), G * (st[b, 5] - st[b, 1])
+    """state = (eps_p, gam_p, kappa normal, kappa shear, last eps, last gam, dissipated density); row and
+    state read first and written last (scalar code between: `particle.laws`)."""
+    E, G, yt, yc, ty, H, Hs, D, iq = (par[p, 0], par[p, 1], par[p, 2], par[p, 3], par[p, 4], par[p, 5], par[p, 6],
+                                      par[p, 7], par[p, 8])
+    ep, gp, kn, ks, e_last, g_last, w = st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5], st[b, 6]
+    R = rate_factor(e_last, eps, 1.0, D, iq, dt)
+    Rs = rate_factor(g_last, gam, 1.0 / SQRT3, D, iq, dt)
+    s_old, t_old = E * (e_last - ep), G * (g_last - gp)
     if dt > 0.0:
-        st[b, 4] = eps
-        st[b, 5] = gam
-    trial = E * (eps - st[b, 0])
-    s, dl = hardening_return(trial, E, par[p, 2] if trial >= 0.0 else par[p, 3], H, R, st[b, 2])
+        e_last, g_last = eps, gam
+    trial = E * (eps - ep)
+    s, dl = hardening_return(trial, E, yt if trial >= 0.0 else yc, H, R, kn)
     if dl > 0.0:
         dl = dl if trial > 0.0 else -dl
-        st[b, 0] += dl
-        st[b, 2] += abs(dl)
-        st[b, 6] += 0.5 * (s_old + s) * dl
-    trial = G * (gam - st[b, 1])
-    t, dl = hardening_return(trial, G, par[p, 4], Hs, Rs, st[b, 3])
+        ep += dl
+        kn += abs(dl)
+        w += 0.5 * (s_old + s) * dl
+    trial = G * (gam - gp)
+    t, dl = hardening_return(trial, G, ty, Hs, Rs, ks)
     if dl > 0.0:
         dl = dl if trial > 0.0 else -dl
-        st[b, 1] += dl
-        st[b, 3] += abs(dl)
-        st[b, 6] += 0.5 * (t_old + t) * dl
+        gp += dl
+        ks += abs(dl)
+        w += 0.5 * (t_old + t) * dl
+    st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5], st[b, 6] = ep, gp, kn, ks, e_last, g_last, w
     return s, t
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def hardening_energy(b, p, eps, gam, sn, tau, par, st):
     """Stored 1/2 (sn (eps - eps_p) + tau (gam - gam_p)); dissipated: the plastic work st6."""
     return 0.5 * (sn * (eps - st[b, 0]) + tau * (gam - st[b, 1])), st[b, 6]

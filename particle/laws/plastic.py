@@ -11,40 +11,38 @@ from ..scene import Material
 from . import Law, register
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _return_map(s, yt, yc, K, xp, w):
+    """One elastic-perfectly plastic spring: trial stress s, yield yt in tension and yc in compression,
+    modulus K, plastic strain xp, dissipated density w -> (stress, xp, w)."""
+    if s > yt:
+        dp = (s - yt) / K
+        xp += dp
+        w += yt * dp
+        s = yt
+    elif s < -yc:
+        dp = (s + yc) / K
+        xp += dp
+        w -= yc * dp
+        s = -yc
+    return s, xp, w
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def plastic_stress(b, p, eps, gam, par, st, dt):
     """Elastic-perfectly plastic normal (yield par[2] tension, par[3] compression) and shear (par[4]).
 
-    Unloading with the initial stiffness; state = (eps_p, gam_p, dissipated density).
-    """
-    E, G = par[p, 0], par[p, 1]
-    s = E * (eps - st[b, 0])
-    if s > par[p, 2]:
-        dp = (s - par[p, 2]) / E
-        st[b, 0] += dp
-        st[b, 2] += par[p, 2] * dp
-        s = par[p, 2]
-    elif s < -par[p, 3]:
-        dp = (s + par[p, 3]) / E
-        st[b, 0] += dp
-        st[b, 2] -= par[p, 3] * dp
-        s = -par[p, 3]
-    t = G * (gam - st[b, 1])
-    ty = par[p, 4]
-    if t > ty:
-        dp = (t - ty) / G
-        st[b, 1] += dp
-        st[b, 2] += ty * dp
-        t = ty
-    elif t < -ty:
-        dp = (t + ty) / G
-        st[b, 1] += dp
-        st[b, 2] -= ty * dp
-        t = -ty
+    Unloading with the initial stiffness; state = (eps_p, gam_p, dissipated density). Row and state
+    are read first and written last (scalar code between: `particle.laws`)."""
+    E, G, yt, yc, ty = par[p, 0], par[p, 1], par[p, 2], par[p, 3], par[p, 4]
+    ep, gp, w = st[b, 0], st[b, 1], st[b, 2]
+    s, ep, w = _return_map(E * (eps - ep), yt, yc, E, ep, w)
+    t, gp, w = _return_map(G * (gam - gp), ty, ty, G, gp, w)
+    st[b, 0], st[b, 1], st[b, 2] = ep, gp, w
     return s, t
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def plastic_energy(b, p, eps, gam, sn, tau, par, st):
     """Stored 1/2 (sn (eps - eps_p) + tau (gam - gam_p)) with the state after the return map; dissipated st2."""
     return 0.5 * (sn * (eps - st[b, 0]) + tau * (gam - st[b, 1])), st[b, 2]
