@@ -87,9 +87,9 @@ def _particle_response(off, w, c, D, b, E, G, H, theta) -> tuple[float, np.ndarr
             np.arange(0, 2 * n, 2, dtype=np.uint32), np.arange(1, 2 * n, 2, dtype=np.uint32),
             r[:, 0] / r0, r[:, 1] / r0, r0, np.ones(n, np.int8), np.ones(n, np.int8), np.ones(n, np.int8),
             k, k, np.zeros(n, np.uint32))
-    run = kernels.bond_kernel(ELASTIC, False, False, False)
+    run = kernels.bond_kernel(ELASTIC, False, False)
     empty, index = np.zeros(0), np.zeros(0, np.int64)
-    run(0, 0, U, F, F, F, F, 0.0, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0,
+    run(0, 0, U, F, F, F, F, 0.0, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0, False,
         *args, D * b, np.array([[E, G]]), np.zeros((n, 0)), np.zeros(n), np.zeros(n))
     f = F[0::2, :2]
     S = (r.T @ f) / (2.0 * D * D * b)

@@ -77,7 +77,7 @@ class Stepper:
         steps (serial bond-list groups, `Model.group_key`)."""
         m = self.model
         return len(m.groups) == 1 or (len(m.groups) > 1 and
-                                      all(m.group_key(g, m.corotational, False) is not None for g in m.groups))
+                                      all(m.group_key(g, m.corotational) is not None for g in m.groups))
 
     def _ramping(self) -> bool:
         """Whether a support ramp still needs the Python step (`_ramp_velocity`) at this step."""
@@ -99,7 +99,7 @@ class Stepper:
         if len(calls) == 1:
             out = calls[0][0][0](*head, *groups[0])
         else:
-            keys = tuple(m.group_key(g, m.corotational, store) for g in m.groups)
+            keys = tuple(m.group_key(g, m.corotational) for g in m.groups)
             out = multistep.step_kernel(keys)(*head, *groups)
         done, self.external, kinetic, strain, dissipated, self.scale, bad = out
         self.n += done - 1

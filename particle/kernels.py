@@ -52,19 +52,19 @@ def chunk_layout(i: np.ndarray, j: np.ndarray, n_particles: int, chunks: int = C
     return perm, starts, (starts[1:] - n_cross).astype(np.uint64), coff
 
 
-def bond_kernel(law: str, corotational: bool = False, parallel: bool = False, store: bool = True):
+def bond_kernel(law: str, corotational: bool = False, parallel: bool = False):
     """The compiled kernel of `_bond_kernel` for the registered spring law named `law` (`Law.code`;
     `laws.UnknownLaw` before anything compiles if none is), with the moment arm of the model (r0/2, or
     the one the test hook `perturb` sets)."""
-    return _bond_kernel(get_law(law).name, corotational, parallel, store, perturb.factor("moment_arm"))
+    return _bond_kernel(get_law(law).name, bool(corotational), bool(parallel), perturb.factor("moment_arm"))
 
 
 @functools.lru_cache(maxsize=None)
-def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_factor: float):
+def _bond_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float):
     """The compiled kernel of one spring law (named in `particle.laws`):
 
     run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
-        external, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
+        external, store, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
     -> (steps done, external work, kinetic, strain, dissipated energy [J], scale, bad).
 
     n = 0: one force call, the bond forces added into F (the other step arguments unused).
@@ -72,8 +72,9 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
     F = 0, bond forces, loads with factors[s] (`external_forces`), leapfrog (`advance`), and the energy
     check of `Integrate`; bad = 1 (non-finite energy) or 2 (energy growth) stops after that step.
 
-    Law, kinematics, threading and `store` (write sn, tau) are bound at compile time (unused branches
-    removed): the law by its name, a compile-time string that `laws.law_stress` / `laws.law_energy`
+    `store`: write the bond stresses sn, tau (a run-time flag, so that one compiled kernel serves
+    recorded and unrecorded steps). Law, kinematics and threading are bound at compile time (unused
+    branches removed): the law by its name, a compile-time string that `laws.law_stress` / `laws.law_energy`
     resolve to its compiled functions. On-disk cache: numba keys a closure's cache entry on the values
     of its cells, so the kernel holds only plain values (flags, the law's name, and the stamp of the
     law's source, which numba's own check of this file's time stamp would not see change).
@@ -83,19 +84,18 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
     name = str(law)
     corot = bool(corotational)
     threaded = bool(parallel)
-    keep = bool(store)
     half = float(arm_factor)          # moment arm / r0: 1/2 (energy-consistent)
     stamp = get_law(law).stamp
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
     def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
-            starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
+            store, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
         kinetic = stored = dissipated = 0.0 * len(stamp)      # stamp: a cell, see above
         Ff, Uf = F.reshape(-1), U.reshape(-1)
         for step in range(max(n, 1)):
             if n > 0:
                 F[:] = 0.0
-            stored, dissipated = group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi,
+            stored, dissipated = group_forces(name, corot, threaded, store, half, U, F, dt, starts, mids, coff, C, bi,
                                               bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau)
             if n == 0:
                 break
@@ -111,8 +111,8 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
 def group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
                  ki, kj, pid, A, par, st, sn, tau):
     """Compiled code only: add the forces and moments of one bond group at U into F and return its
-    (stored, dissipated) energy [J] (eq. 3, module docstring). `name` (the law), `corot`, `threaded` and
-    `keep` (write sn, tau) are compile-time constants; `half` is the moment arm / r0. Serial: one pass
+    (stored, dissipated) energy [J] (eq. 3, module docstring). `name` (the law), `corot` and `threaded`
+    are compile-time constants; `keep`: write sn, tau; `half` is the moment arm / r0. Serial: one pass
     over the bonds in order. Threaded: the chunks of `chunk_layout` in parallel; a thread writes the
     forces on the particles its chunk owns straight into F and the j-forces of its cross bonds into C,
     scattered into F afterwards (no races, no per-bond test)."""
@@ -129,10 +129,10 @@ def _literal(*args) -> tuple | None:
 @overload(group_forces, prefer_literal=True, inline="always")
 def _group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
                   ki, kj, pid, A, par, st, sn, tau):
-    flags = _literal(name, corot, threaded, keep)
+    flags = _literal(name, corot, threaded)
     if flags is None:
         return None
-    law, corot_, threaded_, keep_ = flags
+    law, corot_, threaded_ = flags
     get_law(law)
 
     def impl(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
@@ -166,7 +166,7 @@ def _group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, cof
                     p = pid[b]
                     s_n, s_t = law_stress(law, b, p, eps, gam, par, st, dt)     # one law compiled
                     e_s, e_d = law_energy(law, b, p, eps, gam, s_n, s_t, par, st)
-                    if keep_:
+                    if keep:
                         sn[b] = s_n
                         tau[b] = s_t
                     vol = 0.5 * A * r * (ki[b] + kj[b])

@@ -125,12 +125,12 @@ class Model:
         self.choices["kernel"] = self.kernel
         self.choices["kernel_fallback_reason"] = reason or None
 
-    def group_key(self, g: BondGroup, corotational: bool, store: bool) -> tuple[str, bool, bool, float] | None:
-        """(law, corotational, store, moment arm / r0) of group g's forces in a compiled multi-group step
+    def group_key(self, g: BondGroup, corotational: bool) -> tuple[str, bool, float] | None:
+        """(law, corotational, moment arm / r0) of group g's forces in a compiled multi-group step
         (`multistep`), or None where that step does not apply (the structured kernel, or threads)."""
         if self.kernel == "structured" or self.threaded(g):
             return None
-        return g.law.code, bool(corotational), bool(store), perturb.factor("moment_arm")
+        return g.law.code, bool(corotational), perturb.factor("moment_arm")
 
     def force_kernel(self, k: int, g: BondGroup, corotational: bool, store: bool):
         """(compiled kernel, its arguments after the step arguments up to A) for group k, whose bonds
@@ -139,7 +139,7 @@ class Model:
             run = grid_kernel.grid_kernel(g.law.code, corotational, self.threaded(g), store)
             two = grid_kernel.two_pass(g.law.code, corotational, store)
             return run, (*self.grid_groups[k].args(self.grid, two), *g.args()[4:])
-        return kernels.bond_kernel(g.law.code, corotational, self.threaded(g), store), g.args()
+        return kernels.bond_kernel(g.law.code, corotational, self.threaded(g)), (bool(store), *g.args())
 
     def set_threads(self, n: int) -> None:
         """Run the bond kernels of groups with at least `parallel_min_bonds` bonds on n threads (1 =

@@ -23,9 +23,10 @@ from typing import Callable
 
 from .laws import get as get_law
 
-GroupKey = tuple[str, bool, bool, float]     # (law, corotational, store, moment arm / r0): `Model.group_key`
+GroupKey = tuple[str, bool, float]       # (law, corotational, moment arm / r0): `Model.group_key`
 
 GROUP_ARGS = 20         # a group's arguments of `kernels.group_forces` after dt: chunks, bond arrays, A, par, st, sn, tau
+# (each group's tuple starts with the store flag, its `keep`: `Model.force_kernel`)
 SOURCES = ("kernels.py", "grid_kernel.py", "multistep.py")
 HERE = Path(__file__).parent
 
@@ -65,9 +66,9 @@ def source(keys: tuple[GroupKey, ...]) -> str:
              "            F[:] = 0.0",
              "        stored = 0.0",
              "        dissipated = 0.0"]
-    for k, (law, corot, store, arm) in enumerate(keys):
-        args = ", ".join(f"g{k}[{a}]" for a in range(GROUP_ARGS))
-        lines += [f"        s, d = group_forces({law!r}, {bool(corot)}, False, {bool(store)}, {float(arm)!r}, U, F, dt, "
+    for k, (law, corot, arm) in enumerate(keys):
+        args = ", ".join(f"g{k}[{a}]" for a in range(1, GROUP_ARGS + 1))
+        lines += [f"        s, d = group_forces({law!r}, {bool(corot)}, False, g{k}[0], {float(arm)!r}, U, F, dt, "
                   f"{args})",
                   "        stored += s",
                   "        dissipated += d"]

@@ -15,7 +15,7 @@ from functools import cache
 from pathlib import Path
 from types import ModuleType
 
-from .common import CacheOnly, Pool, Skipped, make_executor, reports_root, run_cases, warn
+from .common import CacheOnly, Pool, Skipped, make_executor, reports_root, run_cases, warm_kernels, warn
 from .report import write_index, write_skipped
 
 
@@ -39,6 +39,14 @@ def discover() -> tuple[tuple[str, ...], tuple[str, ...]]:
     index = tuple(sorted(names, key=lambda n: (getattr(study(n), "INDEX", 100), n)))
     run = tuple(sorted(index, key=lambda n: not getattr(study(n), "ISOLATED", False)))
     return run, index
+
+
+def _cases(name: str, quick: bool) -> list:
+    """A study's cases, or none if it is skipped."""
+    try:
+        return study(name).cases(quick)
+    except Skipped:
+        return []
 
 
 def run_study(name: str, quick: bool, executor, cache_only: bool = False, progress: bool = True) -> bool:
@@ -111,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
                 else make_executor(args.jobs, args.scheduler))
     t0 = time.perf_counter()
     try:
+        if isinstance(executor, Pool) and executor.jobs > 1:
+            warm_kernels([c for name in names for c in _cases(name, args.quick)], executor)
         for name in names:
             run_study(name, args.quick, executor, cache_only, progress=not getattr(args, "quiet", False))
     finally:

@@ -306,5 +306,44 @@ def run_cases(study: str, cases: Sequence[Case], executor, isolated: bool = Fals
     return {c.name: results.get(c.name) for c in cases}
 
 
+KERNEL_FIELDS = ("solver.method", "solver.kinematics", "solver.elastic", ".model", ".softening",
+                 ".hardening_modulus", ".rate")          # overrides that change which kernels a run compiles
+
+
+def compile_kernels(raw: dict) -> str:
+    """Worker: a few steps of a resolved scene without output, so that its kernels are compiled (or
+    loaded) and on numba's disk cache for the runs after; returns the scene's title."""
+    from particle.run import simulate
+    simulate(parse_scene(apply_overrides(raw, ["solver.t_end=2e-5", "output.frames_every=0"])), progress=False)
+    return raw.get("title", "")
+
+
+def warm_kernels(cases: Sequence[Case], executor, log: Callable[[str], None] | None = None) -> None:
+    """Compile the particle method's kernels that the uncached cases need, each once and spread over the
+    executor's workers (two workers would otherwise compile the same kernels side by side, a minute
+    each for the concrete laws on a fresh machine): one short run per distinct scene file and set of
+    overrides that change the laws or kinematics (`KERNEL_FIELDS`); FEM cases need none."""
+    log = log or (lambda s: print(s, flush=True))
+    version, cache = code_version(), runs_root() / "cache"
+    picks: dict[tuple, dict] = {}
+    for case in cases:
+        raw = case.raw()
+        if raw.get("solver", {}).get("method", "pm") == "fem":
+            continue
+        if (cache / cache_key(parse_scene(raw), version) / "case.json").is_file():
+            continue
+        kind = (case.scene, tuple(o for o in case.overrides if any(f in o.split("=")[0] for f in KERNEL_FIELDS)))
+        picks.setdefault(kind, apply_overrides(tomllib.loads((SCENES / case.scene).read_text()), kind[1]))
+    if not picks:
+        return
+    tasks = [(f"compile-{k}", compile_kernels, (raw,)) for k, raw in enumerate(picks.values())]
+    t0 = time.perf_counter()
+    for done, (i, out) in enumerate(executor.map(tasks), 1):
+        what = list(picks)[i]
+        note = f"failed ({type(out).__name__}: {out}); its cases compile it" if isinstance(out, BaseException) else "ready"
+        log(f"[kernels {done}/{len(tasks)}] {what[0]} {' '.join(what[1]) or '(as shipped)'}: {note} "
+            f"(elapsed {time.perf_counter() - t0:.0f} s)")
+
+
 def warn(msg: str) -> None:
     print(f"note: {msg}", file=sys.stderr, flush=True)

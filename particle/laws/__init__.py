@@ -9,10 +9,12 @@ energy are computed alike for every law. State lives in a per-bond array `st` of
 that only laws with state allocate ("simulate only the effects a scene calls for"); its last column
 is the dissipated energy density [J/m3].
 
-Laws are inlined into the kernels (`inline="always"`) and read their row and state first, compute in
-scalar code, and write their state last: an array read or written inside a branch of an inlined
-function keeps a reference-count update (two atomic calls) per bond in the compiled loop, which made
-an elastic-plastic bond 14 times dearer in a micro-benchmark (46 against 3.3 ns per bond).
+A law's stress and energy functions are inlined into the kernels (`inline="always"`) and read their
+row and state first, compute in scalar code, and write their state last: an array read or written
+inside a branch of an inlined function keeps a reference-count update (two atomic calls) per bond in
+the compiled loop, which made an elastic-plastic bond 14 times dearer in a micro-benchmark (46 against
+3.3 ns per bond). Helpers of scalars only stay plain compiled functions (LLVM inlines them; inlining
+them in numba's IR as well only costs compile time: the concrete kernel compiled in 35 s, 23 s without).
 
 The kernel reaches a law's compiled functions through `law_stress` / `law_energy` with the law's
 name as a compile-time string: the name is all the kernel's closure holds, so numba's disk cache

@@ -14,7 +14,7 @@ from ..scene import Material
 from . import Law, register
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def _envelope(k, E, ft, Es, expo):
     """Tensile envelope of the normal concrete spring at the largest strain k: linear to ft at
     et = ft/E, then softening with initial slope Es, d = k - et:

@@ -31,7 +31,7 @@ from . import Law, register
 SQRT3 = math.sqrt(3.0)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def rate_factor(x_prev, x, scale, D, inv_q, dt):
     """Cowper-Symonds factor 1 + (|x - x_prev| scale / (dt D))^(1/q); 1 if inv_q = 0 or dt = 0."""
     if inv_q <= 0.0 or dt <= 0.0:
@@ -39,7 +39,7 @@ def rate_factor(x_prev, x, scale, D, inv_q, dt):
     return 1.0 + (abs(x - x_prev) * scale / (dt * D)) ** inv_q
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def hardening_return(trial, K, y0, H, R, kappa):
     """(stress, plastic increment dl >= 0) of one spring."""
     y = (y0 + H * kappa) * R
