@@ -14,6 +14,11 @@ class SceneError(ValueError):
         shown = field if field.isprintable() else field.encode("unicode_escape").decode()     # one line
         super().__init__(f"scene field '{shown}' = {value!r}: {allowed}")
 
+    def __reduce__(self):
+        """Pickle by the three fields (a worker process sends its SceneError back whole; by the message
+        alone it would not unpickle, and the process pool would break instead of reporting it)."""
+        return type(self), (self.field, self.value, self.allowed)
+
 
 _MISSING = object()
 

@@ -312,10 +312,14 @@ KERNEL_FIELDS = ("solver.method", "solver.kinematics", "solver.elastic", ".model
 
 def compile_kernels(raw: dict) -> str:
     """Worker: a few steps of a resolved scene without output, so that its kernels are compiled (or
-    loaded) and on numba's disk cache for the runs after; returns the scene's title."""
+    loaded) and on numba's disk cache for the runs after; returns "ready" or the error as text (a
+    scene's own exception might not survive the way back to the parent process)."""
     from particle.run import simulate
-    simulate(parse_scene(apply_overrides(raw, ["solver.t_end=2e-5", "output.frames_every=0"])), progress=False)
-    return raw.get("title", "")
+    try:
+        simulate(parse_scene(apply_overrides(raw, ["solver.t_end=2e-5", "output.frames_every=0"])), progress=False)
+    except Exception as exc:                # its cases run (and report) the same error
+        return f"failed ({type(exc).__name__}: {exc}); its cases compile it"
+    return "ready"
 
 
 def warm_kernels(cases: Sequence[Case], executor, log: Callable[[str], None] | None = None) -> None:
@@ -333,14 +337,14 @@ def warm_kernels(cases: Sequence[Case], executor, log: Callable[[str], None] | N
         if (cache / cache_key(parse_scene(raw), version) / "case.json").is_file():
             continue
         kind = (case.scene, tuple(o for o in case.overrides if any(f in o.split("=")[0] for f in KERNEL_FIELDS)))
-        picks.setdefault(kind, apply_overrides(tomllib.loads((SCENES / case.scene).read_text()), kind[1]))
+        picks.setdefault(kind, raw)               # the first such case, whole (its overrides may depend on each other)
     if not picks:
         return
     tasks = [(f"compile-{k}", compile_kernels, (raw,)) for k, raw in enumerate(picks.values())]
     t0 = time.perf_counter()
     for done, (i, out) in enumerate(executor.map(tasks), 1):
         what = list(picks)[i]
-        note = f"failed ({type(out).__name__}: {out}); its cases compile it" if isinstance(out, BaseException) else "ready"
+        note = f"failed ({type(out).__name__}: {out}); its cases compile it" if isinstance(out, BaseException) else out
         log(f"[kernels {done}/{len(tasks)}] {what[0]} {' '.join(what[1]) or '(as shipped)'}: {note} "
             f"(elapsed {time.perf_counter() - t0:.0f} s)")
 

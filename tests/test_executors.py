@@ -24,6 +24,12 @@ def _die(_):
     os._exit(1)
 
 
+def _bad_scene(_):
+    from particle.schema import SceneError
+    raise SceneError("materials.concrete.softening_modulus", 1e8, "give exactly one of softening_modulus or "
+                     "fracture_energy")
+
+
 def test_pool_maps_by_index_and_reuses_its_workers():
     pool = Pool(2)
     try:
@@ -44,6 +50,18 @@ def test_pool_starts_afresh_after_a_worker_dies():
         dead = dict(pool.map([("d", _die, (0,))]))
         assert isinstance(dead[0], Exception)
         assert dict(pool.map([("a", math.sqrt, (4.0,))])) == {0: 2.0}
+    finally:
+        pool.close()
+
+
+def test_a_scene_error_in_a_worker_comes_back_whole_and_the_pool_lives_on():
+    # a SceneError that pickled by its message alone did not unpickle in the parent: the pool broke
+    # ("terminated abruptly") and every pending case failed with it
+    pool = Pool(1)
+    try:
+        out = dict(pool.map([("s", _bad_scene, (0,)), ("a", math.sqrt, (9.0,))]))
+        assert type(out[0]).__name__ == "SceneError" and out[0].field == "materials.concrete.softening_modulus"
+        assert "fracture_energy" in str(out[0]) and out[1] == 3.0
     finally:
         pool.close()
 
