@@ -94,14 +94,13 @@ class Stepper:
             factors[:, k] = [h((self.n + s) * dt) for s in range(n)] if n > 1 else h(t0)
         head = (n, self.n, self.U, self.V, self.F, self.inv_free, self.mass, dt, self.load_dofs, self.base, factors,
                 self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external)
-        calls = [(m.force_kernel(k, g, m.corotational, store), g) for k, g in enumerate(m.groups)]
-        groups = [(*args, m.area, g.par, g.st, g.sn, g.tau) for (_, args), g in calls]
-        if len(calls) == 1:
-            out = calls[0][0][0](*head, *groups[0])
-        else:
-            keys = tuple(m.group_key(g, m.corotational) for g in m.groups)
-            out = multistep.step_kernel(keys)(*head, *groups)
-        done, self.external, kinetic, strain, dissipated, self.scale, bad = out
+        calls = [m.force_kernel(k, g, m.corotational, store) for k, g in enumerate(m.groups)]
+        groups = [(*args, m.area, g.par, g.st, g.sn, g.tau) for (_, args), g in zip(calls, m.groups)]
+        if len(calls) == 1:                             # the group's kernel takes its arrays one by one
+            run, rest = calls[0][0], groups[0]
+        else:                                           # the multi-group loop takes one tuple per group
+            run, rest = multistep.step_kernel(tuple(m.group_key(g, m.corotational) for g in m.groups)), groups
+        done, self.external, kinetic, strain, dissipated, self.scale, bad = run(*head, *rest)
         self.n += done - 1
         if bad:
             self._check(self.n * self.dt, kinetic, strain, dissipated)

@@ -6,10 +6,10 @@ energy summed in that order; then `kernels.finish_step` (loads, leapfrog, energy
 such a model costs no Python call (serial bond-list groups; `Model.group_key`).
 
 numba caches on disk only functions whose source lies in a file, and a loop compiled for a fixed
-tuple of groups (laws and flags are compile-time constants) needs source of its own: each tuple's loop is written once as a small module
-into a cache folder, named by a digest of the kernels' keys and of the sources they are compiled from,
-and imported from there (an edited kernel or law gets a new module; an existing one is never rewritten,
-so its numba cache stays valid).
+tuple of groups (laws and flags are compile-time constants) needs source of its own: each tuple's
+loop is written once as a small module into a cache folder, named by a digest of the keys and of the
+sources it is compiled from, and imported from there (an edited kernel or law gets a new module; an
+existing one is never rewritten, so its numba cache stays valid).
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ GroupKey = tuple[str, bool, float]       # (law, corotational, moment arm / r0):
 
 GROUP_ARGS = 20         # a group's arguments of `kernels.group_forces` after dt: chunks, bond arrays, A, par, st, sn, tau
 # (each group's tuple starts with the store flag, its `keep`: `Model.force_kernel`)
-SOURCES = ("kernels.py", "grid_kernel.py", "multistep.py")
+SOURCES = ("kernels.py", "multistep.py")        # what the generated loop is compiled from, besides the laws
 HERE = Path(__file__).parent
 
 

@@ -119,6 +119,12 @@ def cache_key(scene: Scene, version: str) -> str:
     return f"{scene.digest()}-{version}"
 
 
+def _short_run(raw: dict, t_end: float) -> None:
+    """A resolved scene run to t_end [s] without output (its kernels compiled or loaded for the runs after)."""
+    from particle.run import simulate
+    simulate(parse_scene(apply_overrides(raw, [f"solver.t_end={t_end!r}", "output.frames_every=0"])), progress=False)
+
+
 def simulate_raw(raw: dict, out_dir: str | None, progress: bool, warmup: bool) -> dict:
     """Worker: run a resolved scene and return {t, columns, units, summary} (plain data).
 
@@ -127,8 +133,7 @@ def simulate_raw(raw: dict, out_dir: str | None, progress: bool, warmup: bool) -
     """
     from particle.run import simulate
     if warmup:
-        short = apply_overrides(raw, ["solver.t_end=1e-6", "output.frames_every=0"])
-        simulate(parse_scene(short), progress=False)
+        _short_run(raw, 1e-6)
     res = simulate(parse_scene(raw), out_dir=out_dir, progress=progress)
     t, columns, units, summary = res if isinstance(res, tuple) else (res.t, res.columns, res.units, res.summary)
     return {"t": np.asarray(t), "columns": {k: np.asarray(v) for k, v in columns.items()},
@@ -314,9 +319,8 @@ def compile_kernels(raw: dict) -> str:
     """Worker: a few steps of a resolved scene without output, so that its kernels are compiled (or
     loaded) and on numba's disk cache for the runs after; returns "ready" or the error as text (a
     scene's own exception might not survive the way back to the parent process)."""
-    from particle.run import simulate
     try:
-        simulate(parse_scene(apply_overrides(raw, ["solver.t_end=2e-5", "output.frames_every=0"])), progress=False)
+        _short_run(raw, 2e-5)
     except Exception as exc:                # its cases run (and report) the same error
         return f"failed ({type(exc).__name__}: {exc}); its cases compile it"
     return "ready"
@@ -340,10 +344,11 @@ def warm_kernels(cases: Sequence[Case], executor, log: Callable[[str], None] | N
         picks.setdefault(kind, raw)               # the first such case, whole (its overrides may depend on each other)
     if not picks:
         return
-    tasks = [(f"compile-{k}", compile_kernels, (raw,)) for k, raw in enumerate(picks.values())]
+    kinds = list(picks)
+    tasks = [(f"compile-{k}", compile_kernels, (picks[kind],)) for k, kind in enumerate(kinds)]
     t0 = time.perf_counter()
     for done, (i, out) in enumerate(executor.map(tasks), 1):
-        what = list(picks)[i]
+        what = kinds[i]
         note = f"failed ({type(out).__name__}: {out}); its cases compile it" if isinstance(out, BaseException) else out
         log(f"[kernels {done}/{len(tasks)}] {what[0]} {' '.join(what[1]) or '(as shipped)'}: {note} "
             f"(elapsed {time.perf_counter() - t0:.0f} s)")
