@@ -74,9 +74,11 @@ class Outcome:
 
 def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[Any], None],
               stop: Callable[[], bool] = lambda: False, progress_every: float = 5.0, label: str = "",
-              checkpoint: Callable[[Stepper], None] | None = None, checkpoint_every: int = 0) -> str:
+              checkpoint: Callable[[Stepper], None] | None = None, checkpoint_every: int = 0,
+              recorded: Callable[[int], bool] | None = None) -> str:
     """Step through t_n, n = stepper.n .. n_steps; pass the state of every `every`-th step (and the
-    last) to `on_state`; call `checkpoint` every `checkpoint_every` steps; a progress line every
+    last) to `on_state`, unless recorded(n) has advanced the stepper from that step, its records made
+    in one compiled call; call `checkpoint` every `checkpoint_every` steps; a progress line every
     `progress_every` s (0: none). Return 'complete' or 'interrupted'."""
     t0 = last = time.perf_counter()
     start = stepper.n
@@ -85,7 +87,8 @@ def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[An
             return "interrupted"
         n = stepper.n
         if n % every == 0 or n == n_steps:
-            on_state(stepper.step(True))
+            if recorded is None or not recorded(n):
+                on_state(stepper.step(True))
         else:                           # up to the next record, checkpoint or block end: no callbacks between
             nxt = min((n // every + 1) * every, n_steps, n + BLOCK,
                       (n // checkpoint_every + 1) * checkpoint_every if checkpoint is not None else n_steps)
@@ -138,6 +141,25 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
     def samples() -> np.ndarray:
         return np.array(rows, float).reshape(len(rows), n_samples)
 
+    def recorded(n: int) -> bool:
+        """From record step n (not a frame) to the next frame, checkpoint or block end in one call of
+        the stepper's `recorded`, if it has one, the records of history steps made inside it."""
+        if frames is not None and (n % frame_every == 0 or n == n_steps):
+            return False
+        end = min(n + BLOCK, n_steps + 1)
+        if frames is not None:
+            end = min(end, (n // frame_every + 1) * frame_every, n_steps)
+        if ck_every:
+            end = min(end, (n // ck_every + 1) * ck_every)
+        s = np.arange(n, end)
+        rsteps = (s[(s % hist_every == 0) | (s == n_steps)] - n).astype(np.int64)
+
+        def emit(steps: np.ndarray, sampled: np.ndarray) -> None:
+            t_rec.extend((steps * stepper.dt).tolist())
+            rows.extend(sampled)
+        return stepper.recorded(end - n, rsteps, emit)
+
+    fast = recorded if hasattr(stepper, "recorded") else None
     digest = scene.digest()
     if resume:
         def restore(arrays: dict, meta: dict) -> None:
@@ -169,7 +191,7 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
             status = run_steps(stepper, n_steps, every, on_state, lambda: flag["stop"],
                                scene.output.progress_every if progress else 0.0,
                                label=f"[{solver}] ", checkpoint=save if ck_every else None,
-                               checkpoint_every=ck_every)
+                               checkpoint_every=ck_every, recorded=fast)
             if status == "interrupted":
                 reason = f"interrupted by a signal at step {stepper.n} of {n_steps}"
         except Unstable as exc:

@@ -89,7 +89,8 @@ def _particle_response(off, w, c, D, b, E, G, H, theta) -> tuple[float, np.ndarr
             k, k, np.zeros(n, np.uint32))
     run = kernels.bond_kernel(ELASTIC, False, False)
     empty, index = np.zeros(0), np.zeros(0, np.int64)
-    run(0, 0, U, F, F, F, F, 0.0, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0, False,
+    run(0, 0, U, F, F, F, F, 0.0, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0,
+        index, np.zeros((0, 0)), index, index, False,
         *args, D * b, np.array([[E, G]]), np.zeros((n, 0)), np.zeros(n), np.zeros(n))
     f = F[0::2, :2]
     S = (r.T @ f) / (2.0 * D * D * b)

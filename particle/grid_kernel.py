@@ -26,7 +26,7 @@ import numpy as np
 
 from . import perturb
 from .grid import BLOCK
-from .kernels import finish_step
+from .kernels import finish_step, record_energies, record_state, record_stresses
 from .laws import LAWS, get as get_law, law_energy, law_stress
 from .laws.elastic import elastic_energy, elastic_stress
 from .materials import ELASTIC
@@ -111,39 +111,46 @@ _SLOTS_ONE_ROW = _make_slots(True)
 _SLOTS_ROWS = _make_slots(False)
 
 
-def grid_kernel(law: str, corotational: bool = False, parallel: bool = False, store: bool = True):
+def grid_kernel(law: str, corotational: bool = False, parallel: bool = False):
     """The compiled kernel of `_grid_kernel` for the registered law named `law` (`laws.UnknownLaw` before
     anything compiles if none is), with the model's moment arm (r0/2, or the test hook's)."""
-    return _grid_kernel(get_law(law).name, corotational, parallel, store, perturb.factor("moment_arm"))
+    return _grid_kernel(get_law(law).name, bool(corotational), bool(parallel), perturb.factor("moment_arm"))
 
 
 @functools.lru_cache(maxsize=None)
-def _grid_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_factor: float):
-    """run(n, n0, <step arguments of kernels._bond_kernel>, lo, hi, shift, gex, gey, gr0, gw, c, code, bond,
-    images, buf, <group bond arrays>, A, par, st, sn, tau) -> (steps done, external work, kinetic, strain,
-    dissipated, scale, bad), the contract of `kernels._bond_kernel` (n = 0: one force call added into F)."""
+def _grid_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float):
+    """run(n, n0, <step arguments of kernels._bond_kernel>, rsteps, rec, rsrc, ridx, store, lo, hi, shift, gex,
+    gey, gr0, gw, c, code, bond, images, buf, <group bond arrays>, A, par, st, sn, tau) -> (steps done,
+    external work, kinetic, strain, dissipated, scale, bad), the contract of `kernels._bond_kernel`
+    (n = 0: one force call added into F; records and the run-time `store` flag alike). A step that
+    stores stresses runs the two-pass form; the gather form serves the others where the law allows."""
     name = str(law)                 # a compile-time string: the law's compiled functions (see kernels)
-    gather = not two_pass(name, corotational, store)
-    corot, threaded, keep = bool(corotational), bool(parallel), bool(store)
+    gather_ok = not two_pass(name, corotational, False)
+    corot, threaded = bool(corotational), bool(parallel)
     half = float(arm_factor)
     stamp = get_law(law).stamp
     block = BLOCK
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
     def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
-            lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images, buf,
+            rsteps, rec, rsrc, ridx, store, lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images, buf,
             bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
         S = U.shape[0]
         H = shift.shape[0] // 2
         nblk = (hi - lo + block - 1) // block + 0 * len(stamp)     # stamp: a cell (see kernels)
         kinetic = stored = dissipated = 0.0
-        Ff, Uf = F.reshape(-1), U.reshape(-1)
+        Ff, Uf, Vf = F.reshape(-1), U.reshape(-1), V.reshape(-1)
+        r_ = 0
         for step in range(max(n, 1)):
+            now = n > 0 and r_ < rsteps.shape[0] and rsteps[r_] == step
+            keep = store and (n == 0 or now)
+            if now:
+                record_state(r_, rec, rsrc, ridx, Uf, Vf)
             if n > 0:
                 F[:] = 0.0
             es = np.zeros(nblk + 1)
             ed = np.zeros(nblk + 1)
-            if gather:
+            if gather_ok and not keep:
                 ux, uy, ut = U[:, 0].copy(), U[:, 1].copy(), U[:, 2].copy()      # sites as rows: contiguous
                 for q in nb.prange(nblk):
                     k0 = lo + q * block
@@ -245,9 +252,14 @@ def _grid_kernel(law: str, corotational: bool, parallel: bool, store: bool, arm_
             stored, dissipated = es.sum(), ed.sum()
             if n == 0:
                 break
+            if now:
+                record_stresses(r_, rec, rsrc, ridx, 0, sn, tau)
             external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base,
                                                         factors[step], moving_pos, f_prev, u_prev, scale, external,
                                                         stored, dissipated)
+            if now:
+                record_energies(r_, rec, rsrc, ridx, Vf, n0 + step == 0, kinetic, stored, dissipated, external)
+                r_ += 1
             if bad:
                 return step + 1, external, kinetic, stored, dissipated, scale, bad
         return n, external, kinetic, stored, dissipated, scale, 0

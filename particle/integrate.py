@@ -8,6 +8,7 @@ growth check, and the callbacks that record history and frames.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -16,6 +17,11 @@ from .driver import Unstable, run_steps  # noqa: F401  (run_steps: the shared dr
 from .model import Model
 from .probes import State
 from .ramp import ramp_integral
+
+
+NO_STEPS = np.zeros(0, np.int64)         # a compiled call without records
+NO_ROWS = np.zeros((0, 0))
+FIRST_STEP = np.zeros(1, np.int64)       # a call that keeps the stresses of its one step (`step`)
 
 
 @dataclass
@@ -30,6 +36,7 @@ class Stepper:
     f_prev: np.ndarray = None
     u_prev: np.ndarray = None
     scale: float = 0.0
+    bad: int = 0
 
     def __post_init__(self):
         m = self.model
@@ -70,7 +77,7 @@ class Stepper:
             for _ in range(n):
                 self.step(False)
             return
-        self._compiled(n, store=False)
+        self._finish(*self._compiled(n, False)[:3])
 
     def _compilable(self) -> bool:
         """Whether runs of steps compile: a model of one bond group, or of several that `multistep`
@@ -83,17 +90,20 @@ class Stepper:
         """Whether a support ramp still needs the Python step (`_ramp_velocity`) at this step."""
         return bool(self.ramps) and (self.n - 1) * self.dt < self.ramp_end
 
-    def _compiled(self, n: int, store: bool) -> tuple[float, float, float]:
+    def _compiled(self, n: int, store: bool, rsteps: np.ndarray = NO_STEPS, rec: np.ndarray = NO_ROWS,
+                  plan: tuple[np.ndarray, np.ndarray] = (NO_STEPS, NO_STEPS)) -> tuple[float, float, float, int]:
         """n steps in one compiled call: the kernel of a model's one bond group (its n > 0 contract),
-        or the loop over the group kernels of `multistep`; `store` keeps the bond stresses of the last
-        step. Returns the kinetic, strain and dissipated energy of the last step; aborts as `_check` does."""
+        or the loop over the group kernels of `multistep`; the steps `rsteps` (of this call, ascending)
+        record the entries of `plan` (source codes, indices: `probes.ProbeSet.plan`) into the rows of
+        `rec`, keeping the bond stresses there if `store`. Returns the kinetic, strain and dissipated
+        energy of the last step and the steps done; `bad` holds the energy check's code (`_finish`)."""
         m = self.model
         hist, t0, dt = m.loads.history, self.n * self.dt, self.dt
         factors = np.empty((n, len(hist)))
         for k, h in enumerate(hist):
             factors[:, k] = [h((self.n + s) * dt) for s in range(n)] if n > 1 else h(t0)
         head = (n, self.n, self.U, self.V, self.F, self.inv_free, self.mass, dt, self.load_dofs, self.base, factors,
-                self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external)
+                self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external, rsteps, rec, *plan)
         calls = [m.force_kernel(k, g, m.corotational, store) for k, g in enumerate(m.groups)]
         groups = [(*args, m.area, g.par, g.st, g.sn, g.tau) for (_, args), g in zip(calls, m.groups)]
         if len(calls) == 1:                             # the group's kernel takes its arrays one by one
@@ -101,11 +111,31 @@ class Stepper:
         else:                                           # the multi-group loop takes one tuple per group
             run, rest = multistep.step_kernel(tuple(m.group_key(g, m.corotational) for g in m.groups)), groups
         done, self.external, kinetic, strain, dissipated, self.scale, bad = run(*head, *rest)
-        self.n += done - 1
-        if bad:
+        self.n += done
+        self.bad = bad
+        return kinetic, strain, dissipated, done
+
+    def _finish(self, kinetic: float, strain: float, dissipated: float) -> None:
+        """After a compiled call: abort (`_check`, naming the failed step) if its energy check failed."""
+        if self.bad:
+            self.n -= 1
             self._check(self.n * self.dt, kinetic, strain, dissipated)
-        self.n += 1
-        return kinetic, strain, dissipated
+            self.n += 1
+
+    def recorded(self, n: int, rsteps: np.ndarray, plan: tuple[np.ndarray, np.ndarray], store: bool,
+                 emit: Callable[[np.ndarray, np.ndarray], None]) -> bool:
+        """Advance n steps in one compiled call, recording the steps rsteps (of this call) with `plan`
+        (`_compiled`); the rows of the steps done before any abort go to emit(steps, rows) first.
+        False (nothing done) where the steps do not compile or a ramp still needs the Python step."""
+        if not self._compilable() or self._ramping():
+            return False
+        rec = np.zeros((len(rsteps), len(plan[0])))
+        n0 = self.n
+        kinetic, strain, dissipated, done = self._compiled(n, store, rsteps, rec, plan)
+        kept = int(np.searchsorted(rsteps, done - 1 if self.bad else done))     # an aborted step keeps no record
+        emit(n0 + rsteps[:kept], rec[:kept])
+        self._finish(kinetic, strain, dissipated)
+        return True
 
     def step(self, record: bool) -> State | None:
         """Advance from t_n to t_(n+1); return the state at t_n if `record`. A recorded step outside a
@@ -114,7 +144,8 @@ class Stepper:
         first = self.n == 0
         if record and self._compilable() and not self._ramping():
             U_n, V_before = self.U.copy(), self.V.copy()
-            kinetic, strain, dissipated = self._compiled(1, store=True)
+            kinetic, strain, dissipated, _ = self._compiled(1, True, FIRST_STEP)
+            self._finish(kinetic, strain, dissipated)
             v_n = V_before if first else 0.5 * (V_before + self.V)
             return State(t, U_n, v_n, kinetic, strain, dissipated, self.external)
         F.fill(0.0)

@@ -64,16 +64,17 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float
     """The compiled kernel of one spring law (named in `particle.laws`):
 
     run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
-        external, store, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
+        external, rsteps, rec, rsrc, ridx, store, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
     -> (steps done, external work, kinetic, strain, dissipated energy [J], scale, bad).
 
     n = 0: one force call, the bond forces added into F (the other step arguments unused).
-    n > 0: n time steps from step n0 (Stepper.step's operations in its order, without records):
-    F = 0, bond forces, loads with factors[s] (`external_forces`), leapfrog (`advance`), and the energy
-    check of `Integrate`; bad = 1 (non-finite energy) or 2 (energy growth) stops after that step.
+    n > 0: n time steps from step n0 (Stepper.step's operations in its order): F = 0, bond forces,
+    loads with factors[s] (`external_forces`), leapfrog (`advance`), and the energy check of
+    `Integrate`; bad = 1 (non-finite energy) or 2 (energy growth) stops after that step. The steps
+    rsteps record into rec (`record_state`).
 
-    `store`: write the bond stresses sn, tau (a run-time flag, so that one compiled kernel serves
-    recorded and unrecorded steps). Law, kinematics and threading are bound at compile time (unused
+    `store`: write the bond stresses sn, tau (in the force call with n = 0, at the recorded steps
+    with n > 0; a run-time flag, so that one compiled kernel serves recorded and unrecorded steps). Law, kinematics and threading are bound at compile time (unused
     branches removed): the law by its name, a compile-time string that `laws.law_stress` / `laws.law_energy`
     resolve to its compiled functions. On-disk cache: numba keys a closure's cache entry on the values
     of its cells, so the kernel holds only plain values (flags, the law's name, and the stamp of the
@@ -89,23 +90,73 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float
 
     @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
     def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
-            store, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
+            rsteps, rec, rsrc, ridx, store, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par,
+            st, sn, tau):
         kinetic = stored = dissipated = 0.0 * len(stamp)      # stamp: a cell, see above
-        Ff, Uf = F.reshape(-1), U.reshape(-1)
+        Ff, Uf, Vf = F.reshape(-1), U.reshape(-1), V.reshape(-1)
+        r = 0
         for step in range(max(n, 1)):
+            now = n > 0 and r < rsteps.shape[0] and rsteps[r] == step
+            keep = store and (n == 0 or now)
+            if now:
+                record_state(r, rec, rsrc, ridx, Uf, Vf)
             if n > 0:
                 F[:] = 0.0
-            stored, dissipated = group_forces(name, corot, threaded, store, half, U, F, dt, starts, mids, coff, C, bi,
+            stored, dissipated = group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi,
                                               bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau)
             if n == 0:
                 break
+            if now:
+                record_stresses(r, rec, rsrc, ridx, 0, sn, tau)
             external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base,
                                                         factors[step], moving_pos, f_prev, u_prev, scale, external,
                                                         stored, dissipated)
+            if now:
+                record_energies(r, rec, rsrc, ridx, Vf, n0 + step == 0, kinetic, stored, dissipated, external)
+                r += 1
             if bad:
                 return step + 1, external, kinetic, stored, dissipated, scale, bad
         return n, external, kinetic, stored, dissipated, scale, 0
     return run
+
+
+# Records inside compiled steps. A record of step n keeps the state entries that the probes read
+# (`probes.ProbeSet.plan`): per entry a source code rsrc and an index ridx, codes
+# 0 energy (kinetic, strain, dissipated, external), 1 prescribed acceleration (filled in afterwards),
+# 2 U, 3 v, 4 + 2k sn and 5 + 2k tau of bond group k; `rsteps` (ascending) are the steps of a kernel
+# call that record, into the rows of rec. The values are those that `integrate.Stepper.step` passes
+# to the probes: u_n and v_n = (v(n - 1/2) + v(n + 1/2)) / 2 (v_0 on step 0), the stresses of the
+# force call at u_n, the energies of the step.
+@nb.njit(cache=True, nogil=True, inline="always")
+def record_state(r, rec, rsrc, ridx, Uf, Vf):
+    """Row r: u_n, and v(n - 1/2) where v_n goes (before the step; `record_energies` completes v_n)."""
+    for q in range(rsrc.shape[0]):
+        if rsrc[q] == 2:
+            rec[r, q] = Uf[ridx[q]]
+        elif rsrc[q] == 3:
+            rec[r, q] = Vf[ridx[q]]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def record_stresses(r, rec, rsrc, ridx, k, sn, tau):
+    """Row r: the stresses of bond group k (source codes 4 + 2k, 5 + 2k) after its force call."""
+    for q in range(rsrc.shape[0]):
+        if rsrc[q] == 4 + 2 * k:
+            rec[r, q] = sn[ridx[q]]
+        elif rsrc[q] == 5 + 2 * k:
+            rec[r, q] = tau[ridx[q]]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def record_energies(r, rec, rsrc, ridx, Vf, first, kinetic, stored, dissipated, external):
+    """Row r after the step: v_n from the two half-step velocities (v_0 on the first step), the energies."""
+    for q in range(rsrc.shape[0]):
+        if rsrc[q] == 3:
+            if not first:
+                rec[r, q] = 0.5 * (rec[r, q] + Vf[ridx[q]])
+        elif rsrc[q] == 0:
+            e = ridx[q]
+            rec[r, q] = kinetic if e == 0 else (stored if e == 1 else (dissipated if e == 2 else external))
 
 
 def group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,

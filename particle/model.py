@@ -136,10 +136,25 @@ class Model:
         """(compiled kernel, its arguments after the step arguments up to A) for group k, whose bonds
         (or an elastic copy of them, `elastic_copy_groups`) are g."""
         if self.kernel == "structured":
-            run = grid_kernel.grid_kernel(g.law.code, corotational, self.threaded(g), store)
+            run = grid_kernel.grid_kernel(g.law.code, corotational, self.threaded(g))
             two = grid_kernel.two_pass(g.law.code, corotational, store)
-            return run, (*self.grid_groups[k].args(self.grid, two), *g.args()[4:])
+            return run, (bool(store), *self.grid_groups[k].args(self.grid, two), *g.args()[4:])
         return kernels.bond_kernel(g.law.code, corotational, self.threaded(g)), (bool(store), *g.args())
+
+    def compiled_kernels(self) -> frozenset[tuple]:
+        """The compiled kernels a run of this model calls, each as (path, law, corotational, threaded):
+        the elastic force kernel of the stable time step (small kinematics), and the steps' kernels:
+        the multi-group loop of `multistep` (path "multistep", the tuple of group keys) where it
+        applies, else every group's force kernel (and these too where a support ramp needs the
+        Python step)."""
+        out = {(self.kernel, "elastic", False, self.threaded(g)) for g in self.groups}
+        keys = tuple(self.group_key(g, self.corotational) for g in self.groups)
+        multi = len(keys) > 1 and None not in keys
+        if multi:
+            out.add(("multistep", keys, False, False))
+        if not multi or np.any(self.moving.ramp > 0.0):
+            out |= {(self.kernel, g.law.code, bool(self.corotational), self.threaded(g)) for g in self.groups}
+        return frozenset(out)
 
     def set_threads(self, n: int) -> None:
         """Run the bond kernels of groups with at least `parallel_min_bonds` bonds on n threads (1 =
@@ -199,9 +214,9 @@ class Model:
 
 def _idle_step_args(F: np.ndarray, dt: float) -> tuple:
     """The time-step arguments of a kernel call with n = 0 (a force call only; they go unused but for
-    dt, which rate-dependent laws read)."""
-    empty, index = np.zeros(0), np.zeros(0, np.int64)
-    return F, F, F, F, dt, index, np.zeros((0, 0)), np.zeros((0, 0)), index, empty, empty, 0.0, 0.0
+    dt, which rate-dependent laws read), records included."""
+    empty, index, none = np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0))
+    return F, F, F, F, dt, index, none, none, index, empty, empty, 0.0, 0.0, index, none, index, index
 
 
 def build_model(scene: Scene) -> Model:

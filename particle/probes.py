@@ -111,6 +111,31 @@ class ProbeSet:
                 parts.append(getattr(m.groups[src[1]], src[0])[idx])
         return np.concatenate(parts) if parts else np.zeros(0)
 
+    def plan(self) -> tuple[np.ndarray, np.ndarray]:
+        """The sampled entries as (source code, index) arrays, for records inside compiled steps
+        (`kernels.record_state`: 0 energies, 1 prescribed accelerations, 2 U, 3 v, 4 + 2k sn and 5 + 2k
+        tau of bond group k), in the order of `sample`."""
+        codes = {"E": 0, "A": 1, "U": 2, "V": 3, "sn": 4, "tau": 5}
+        src = [np.full(len(idx), codes[s[0]] + (2 * s[1] if len(s) > 1 else 0), np.int64)
+               for s, idx in zip(self.sources, self.picks)]
+        cat = (lambda parts: np.concatenate(parts).astype(np.int64)) if src else (lambda parts: np.zeros(0, np.int64))
+        return cat(src), cat(self.picks)
+
+    @property
+    def reads_stresses(self) -> bool:
+        """Whether a probe reads bond stresses (a recorded step must then keep them)."""
+        return any(s[0] in ("sn", "tau") for s in self.sources)
+
+    def fill_accelerations(self, t: np.ndarray, rows: np.ndarray) -> None:
+        """Put the prescribed accelerations at the times t into their columns of `rows` (records made
+        inside compiled steps, which leave them out)."""
+        q = 0
+        for src, idx in zip(self.sources, self.picks):
+            if src[0] == "A":
+                for r, tr in enumerate(t):
+                    rows[r, q:q + len(idx)] = self.model.moving.acceleration(float(tr))[idx]
+            q += len(idx)
+
     def values(self, samples: np.ndarray) -> np.ndarray:
         """(records, probes) from (records, samples), the rows that `sample` returned."""
         samples = np.asarray(samples, float).reshape(-1, self.n_samples)

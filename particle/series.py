@@ -118,11 +118,8 @@ def timoshenko_modes(beam: Beam, tol: float = 1e-7, n_max: int = 2001) -> Modes:
     om, gain = [], []
     for n in range(1, n_max + 1, 2):
         k = n * np.pi / beam.L
-        K = np.array([[kGA * k * k, -kGA * k], [-kGA * k, EI * k * k + kGA]])
-        M = np.diag([rhoA, rhoI])
-        w2, vec = _eig2(K, M)
-        for lam, v in zip(w2, vec.T):
-            mass = (v @ M @ v) * beam.L / 2.0
+        for lam, v in zip(*_eig2(kGA * k * k, -kGA * k, EI * k * k + kGA, rhoA, rhoI)):
+            mass = (rhoA * v[0] ** 2 + rhoI * v[1] ** 2) * beam.L / 2.0
             om.append(np.sqrt(lam))
             gain.append(v[0] ** 2 / mass)          # sin^2(n pi / 2) = 1
         static = [g / w ** 2 for g, w in zip(gain, om)]
@@ -131,9 +128,18 @@ def timoshenko_modes(beam: Beam, tol: float = 1e-7, n_max: int = 2001) -> Modes:
     return Modes(np.array(om), np.array(gain))
 
 
-def _eig2(K: np.ndarray, M: np.ndarray):
-    from scipy.linalg import eigh
-    return eigh(K, M)
+def _eig2(a: float, b: float, d: float, m1: float, m2: float) -> tuple[tuple[float, float], tuple]:
+    """Eigenvalues (ascending) and eigenvectors of K v = lam M v, K = [[a, b], [b, d]], M = diag(m1, m2),
+    in closed form: lam_2 = (p + sqrt(p^2 - 4 q)) / 2 with p = a/m1 + d/m2, q = det K / det M, and
+    lam_1 = q / lam_2 (no cancellation); v from the row of K - lam M with the larger entries."""
+    p, q = a / m1 + d / m2, (a * d - b * b) / (m1 * m2)
+    hi = 0.5 * (p + np.sqrt(max(p * p - 4.0 * q, 0.0)))
+    lams = (q / hi, hi)
+    vecs = []
+    for lam in lams:
+        r1, r2 = (-b, a - lam * m1), (d - lam * m2, -b)
+        vecs.append(r1 if abs(r1[0]) + abs(r1[1]) >= abs(r2[0]) + abs(r2[1]) else r2)
+    return lams, tuple(vecs)
 
 
 def midspan_response(modes: Modes, t: np.ndarray, load_times, load_values) -> np.ndarray:
@@ -161,13 +167,35 @@ def midspan_response(modes: Modes, t: np.ndarray, load_times, load_values) -> np
         B = (dq0 - g * s / w ** 2) / w
         sel = (t >= t0) & (t < t1)
         if sel.any():
-            tau = t[sel][None, :] - t0
-            q = g * (p0 + s * tau) / w ** 2 + A * np.cos(w * tau) + B * np.sin(w * tau)
-            out[sel] = q.sum(axis=0)
+            tau = t[sel] - t0
+            out[sel] = float(np.sum(g / w ** 2)) * (p0 + s * tau) + harmonic_sum(w[:, 0], A[:, 0] - 1j * B[:, 0], tau)
         if np.isfinite(t1):
             tau = t1 - t0
             q0, dq0 = (g * (p0 + s * tau) / w ** 2 + A * np.cos(w * tau) + B * np.sin(w * tau),
                        g * s / w ** 2 - A * w * np.sin(w * tau) + B * w * np.cos(w * tau))
+    return out
+
+
+def harmonic_sum(w: np.ndarray, c: np.ndarray, tau: np.ndarray, block: int = 128) -> np.ndarray:
+    """sum_m Re(c_m exp(i w_m tau)) at every tau (= sum_m a_m cos w_m tau + b_m sin w_m tau, c = a - i b).
+
+    Equally spaced tau (tau_k = tau_0 + k h, k = j block + l) as one complex matrix product:
+    exp(i w (tau_0 + j block h)) exp(i w l h), so only (modes x (n / block + block)) exponentials are
+    evaluated instead of modes x n cosines and sines; otherwise directly, in chunks of tau."""
+    tau = np.asarray(tau, float)
+    n = len(tau)
+    if n > 2 * block:
+        h = (tau[-1] - tau[0]) / (n - 1)
+        k = np.arange(n)
+        if h > 0 and np.max(np.abs(tau - (tau[0] + k * h))) <= 1e-12 * np.max(np.abs(tau)):
+            nb = -(-n // block)
+            head = np.exp(1j * np.outer(tau[0] + block * h * np.arange(nb), w)) * c      # (blocks, modes)
+            tail = np.exp(1j * np.outer(w, h * np.arange(block)))                         # (modes, block)
+            return (head @ tail).real.reshape(-1)[:n]
+    out = np.empty(n)
+    for lo in range(0, n, 4096):
+        z = np.exp(1j * np.outer(tau[lo:lo + 4096], w))
+        out[lo:lo + 4096] = (z @ c).real
     return out
 
 

@@ -10,7 +10,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -40,8 +40,10 @@ class PMStepper:
     """`integrate.Stepper` under the driver's contract; `checkpoint` holds U, V (half-step), the load
     bookkeeping (f_prev, u_prev), every bond group's state and stresses, step, work and energy scale."""
 
-    def __init__(self, inner: Stepper):
+    def __init__(self, inner: Stepper, probes: ProbeSet | None = None):
         self.inner = inner
+        self.probes = probes
+        self.plan = probes.plan() if probes is not None else None
 
     @property
     def n(self) -> int:
@@ -56,6 +58,17 @@ class PMStepper:
 
     def steps(self, n: int) -> None:
         self.inner.steps(n)
+
+    def recorded(self, n: int, rsteps: np.ndarray, emit: Callable[[np.ndarray, np.ndarray], None]) -> bool:
+        """n steps with the records of the steps n + rsteps made inside the compiled call (`Stepper.recorded`);
+        emit(steps, rows) gets the probes' sample rows (`ProbeSet.sample`). False: nothing done."""
+        if self.probes is None:
+            return False
+
+        def out(steps: np.ndarray, rows: np.ndarray) -> None:
+            self.probes.fill_accelerations(steps * self.inner.dt, rows)
+            emit(steps, rows)
+        return self.inner.recorded(n, rsteps, self.plan, self.probes.reads_stresses, out)
 
     def _arrays(self) -> dict[str, np.ndarray]:
         s = self.inner
@@ -106,7 +119,7 @@ def simulate(scene: Scene, out: Path | None = None, progress: bool = True, resum
         out.mkdir(parents=True, exist_ok=True)
     setup_time = time.perf_counter() - t_setup
 
-    stepper = PMStepper(Stepper(model, dt))
+    stepper = PMStepper(Stepper(model, dt), probes)
     run = driver.drive(stepper, n_steps, scene, out, probes.sample, probes.n_samples,
                        lambda s: frame_data(model, s), resume, progress)
     t_eval = time.perf_counter()

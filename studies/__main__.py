@@ -11,11 +11,13 @@ import os
 import pkgutil
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from functools import cache
 from pathlib import Path
 from types import ModuleType
 
-from .common import CacheOnly, Pool, Skipped, make_executor, reports_root, run_cases, warm_kernels, warn
+from .common import (CacheOnly, Pool, Skipped, make_executor, reports_root, run_cases, run_sweep, warm_kernels,
+                     warn)
 from .report import write_index, write_skipped
 
 
@@ -49,28 +51,53 @@ def _cases(name: str, quick: bool) -> list:
         return []
 
 
-def run_study(name: str, quick: bool, executor, cache_only: bool = False, progress: bool = True) -> bool:
-    """Run (or, with cache_only, only rebuild) one study's report; False if it was skipped."""
-    mod = study(name)
-    out = reports_root() / name
-    try:
-        cases = mod.cases(quick)
-    except Skipped as exc:
-        warn(f"{name}: skipped, {exc}")
-        write_skipped(out, name, mod.TITLE, str(exc))
-        return False
-    isolated = getattr(mod, "ISOLATED", False)
-    if cache_only:
-        executor = executor if isinstance(executor, CacheOnly) else CacheOnly()
-    elif isolated:
-        warn(f"{name}: runs serially, one fresh process per case (no parallel jobs), for honest time and memory")
-        executor = Pool(1, isolated=True)
-    results = run_cases(name, cases, executor, isolated=isolated, progress=progress)
+def run_studies(names: list[str], quick: bool, executor, cache_only: bool = False, progress: bool = True,
+                drawer: ThreadPoolExecutor | None = None) -> dict[str, Future | bool]:
+    """Run (or, with cache_only, only rebuild: `executor` is then a `CacheOnly`) the studies' reports;
+    per study its future with a `drawer`, else True; False if skipped or cases are missing. An
+    isolated study runs alone, one after the other (honest timing); the cases of all the others go
+    to the executor in one batch (`run_sweep`), each study's report drawn as soon as its cases are in."""
+    outcome: dict[str, Future | bool] = {}
+    shared: list[tuple[str, list]] = []
+    for name in names:
+        mod = study(name)
+        try:
+            cases = mod.cases(quick)
+        except Skipped as exc:
+            warn(f"{name}: skipped, {exc}")
+            write_skipped(reports_root() / name, name, mod.TITLE, str(exc))
+            outcome[name] = False
+            continue
+        if not getattr(mod, "ISOLATED", False):
+            shared.append((name, cases))
+            continue
+        if cache_only:
+            alone = executor
+        else:
+            jobs = executor.jobs if quick and isinstance(executor, Pool) else 1   # the quick sweep: side by side
+            warn(f"{name}: one fresh process per case, {'serially' if jobs == 1 else f'{jobs} at once (quick sweep)'}"
+                 ", for honest time and memory")
+            alone = Pool(jobs, isolated=True)
+        results = run_cases(name, cases, alone, isolated=True, progress=progress)
+        outcome[name] = _report(name, cases, results, quick, drawer)
+    run_sweep(shared, executor, lambda name, results: outcome.__setitem__(
+        name, _report(name, dict(shared)[name], results, quick, drawer)), progress=progress)
+    return outcome
+
+
+def _report(name: str, cases: list, results, quick: bool, drawer: ThreadPoolExecutor | None) -> Future | bool:
+    """Draw a study's report (in `drawer`, if given: its future), unless required cases are missing."""
     missing = [c.name for c in cases if results[c.name] is None and not c.optional]
     if missing:
         warn(f"{name}: report not written, {len(missing)} cases missing ({', '.join(missing[:4])} ...); "
              f"run `python -m studies run {name}{' --quick' if quick else ''}`")
         return False
+    if drawer is not None:
+        return drawer.submit(_draw, study(name), name, results, reports_root() / name, quick)
+    return _draw(study(name), name, results, reports_root() / name, quick)
+
+
+def _draw(mod: ModuleType, name: str, results, out: Path, quick: bool) -> bool:
     mod.report(results, out, quick)
     print(f"{name}: report written to {out}", flush=True)
     return True
@@ -118,14 +145,20 @@ def main(argv: list[str] | None = None) -> int:
     executor = (CacheOnly([v for v in args.from_version.split(",") if v]) if cache_only
                 else make_executor(args.jobs, args.scheduler))
     t0 = time.perf_counter()
+    drawer = ThreadPoolExecutor(1, thread_name_prefix="report")     # one report at a time (pyplot's state)
+    drawn: list = []
     try:
         if isinstance(executor, Pool) and executor.jobs > 1:
             warm_kernels([c for name in names for c in _cases(name, args.quick)], executor)
-        for name in names:
-            run_study(name, args.quick, executor, cache_only, progress=not getattr(args, "quiet", False))
+        drawn = list(run_studies(names, args.quick, executor, cache_only, progress=not getattr(args, "quiet", False),
+                                 drawer=drawer).values())
     finally:
+        drawer.shutdown(wait=True)
         if hasattr(executor, "close"):
             executor.close()
+    for f in drawn:
+        if isinstance(f, Future):
+            f.result()                  # a report that failed raises here, after the others are written
     write_index(reports_root(), INDEX_ORDER)
     print(f"done in {time.perf_counter() - t0:.0f} s; index: {reports_root() / 'README.md'}", flush=True)
     return 0

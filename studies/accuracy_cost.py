@@ -189,7 +189,11 @@ def report(results: Results, out: Path, quick: bool) -> None:
         if scene == beam.PLASTIC:
             notes.append(f"The elasto-plastic reference is FEM {ref_case.meta['element']} h = {fmt(ref_case.meta['h_mm'])} mm.")
     base = min(float(results[c.name].summary["peak_memory_mb"]) for c in cases(quick) if results[c.name] is not None)
-    notes += ["Timing: every case ran serially in its own fresh process after a warm-up step (no parallel jobs); "
+    at_once = max(r.side_by_side for r in results.values() if r is not None)
+    how = ("serially (no parallel jobs)" if at_once == 1 else
+           f"up to {at_once} at once (the quick sweep with --jobs {at_once}: contention for memory and caches "
+           "inflates the times; the full sweep times one case at a time)")
+    notes += [f"Timing: every case ran in its own fresh process after a warm-up step, {how}; "
               "time = set-up + time loop from the run's summary, the set-up counted once (the FEM's `wall_time_s` "
               "already holds its set-up). The machine may be shared, so times are indicative.",
               "PM corrected = `solver.shear_factor = 2` (the lattice's shear modulus equal to the material G); "

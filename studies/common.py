@@ -77,6 +77,7 @@ class CaseResult:
     history: pd.DataFrame
     summary: dict
     key: str
+    side_by_side: int = 1       # isolated timing: cases that ran at once, each in its own fresh process
 
     @property
     def complete(self) -> bool:
@@ -163,7 +164,9 @@ class Pool:
 
     def __init__(self, jobs: int, isolated: bool = False):
         self.jobs, self.isolated = jobs, isolated
-        self.label = "isolated (one fresh process per case, serial)" if isolated else f"process pool, {jobs} jobs"
+        self.at_once = jobs if isolated else 1      # isolated cases timed at once (`run_cases`)
+        self.label = (f"isolated (one fresh process per case, {'serial' if jobs == 1 else f'{jobs} at once'})"
+                      if isolated else f"process pool, {jobs} jobs")
         self._pool: ProcessPoolExecutor | None = None
 
     def close(self) -> None:
@@ -174,6 +177,12 @@ class Pool:
     def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:
         import multiprocessing as mp
         ctx = mp.get_context("spawn")
+        if self.isolated and self.jobs > 1:      # each case in a fresh interpreter, `jobs` at once
+            with ProcessPoolExecutor(self.jobs, mp_context=ctx, max_tasks_per_child=1) as ex:
+                futs = {ex.submit(fn, *args): i for i, (_, fn, args) in enumerate(tasks)}
+                for fut in as_completed(futs):
+                    yield futs[fut], fut.exception() or fut.result()
+            return
         if self.isolated:        # one case at a time, each in a fresh interpreter: honest time and memory
             for i, (_, fn, args) in enumerate(tasks):
                 with ProcessPoolExecutor(1, mp_context=ctx) as ex:
@@ -211,6 +220,7 @@ class CacheOnly:
     versions whose cached runs are accepted too, after the current one (`report --from-version`), for
     runs a later code change is known to leave unchanged; the report names the versions it used."""
     label = "cache only"
+    at_once = sys.maxsize       # a rebuilt report takes isolated runs however they were timed (and says so)
 
     def __init__(self, versions: Sequence[str] = ()):
         self.versions = tuple(versions)
@@ -229,26 +239,30 @@ def make_executor(jobs: int = 1, scheduler: str | None = None):
 
 # ---------------------------------------------------------------- cache and sweep
 
-def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool) -> CaseResult | None:
+def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool, side_by_side: int = 1
+                ) -> CaseResult | None:
+    """The cached result, if any; `isolated` accepts only entries run isolated, at most `side_by_side`
+    at once."""
     meta_path = entry / "case.json"
     if not meta_path.is_file():
         return None
     meta = json.loads(meta_path.read_text())
-    if isolated and not meta.get("isolated"):
+    if isolated and (not meta.get("isolated") or meta.get("side_by_side", 1) > side_by_side):
         return None
     summary = json.loads((entry / "summary.json").read_text())
     if summary.get("status") == "interrupted":            # never a result: the run is to be redone
         return None
-    return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key)
+    return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key, meta.get("side_by_side", 1))
 
 
-def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor: str) -> None:
+def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor) -> None:
     entry.mkdir(parents=True, exist_ok=True)
     write_history(entry / "history.csv", out["t"], out["columns"], out["units"])
     write_summary(entry / "summary.json", out["summary"])
     (entry / "case.json").write_text(json.dumps(
-        {"name": case.name, "scene": case.scene, "overrides": list(case.overrides),
-         "isolated": isolated, "executor": executor}, indent=2) + "\n")
+        {"name": case.name, "scene": case.scene, "overrides": list(case.overrides), "isolated": isolated,
+         "side_by_side": getattr(executor, "at_once", 1) if isolated else 1, "executor": executor.label},
+        indent=2) + "\n")
 
 
 def _frames_ok(frames_dir: Path, key: str) -> bool:
@@ -260,55 +274,83 @@ def run_cases(study: str, cases: Sequence[Case], executor, isolated: bool = Fals
               progress: bool = True, log: Callable[[str], None] | None = None) -> Results:
     """Results of every case by name: from the cache, else run on `executor` and cached.
 
-    `isolated` (honest timing) accepts only cache entries that were themselves run isolated.
+    `isolated` (honest timing) accepts only cache entries that were themselves run isolated, with at
+    most as many cases at once as the executor runs.
     Optional cases that fail, and cases the executor could not run, map to None with a message.
     """
+    out: dict[str, Results] = {}
+    run_sweep([(study, cases)], executor, lambda name, results: out.setdefault(name, results), isolated, progress,
+              log)
+    return out[study]
+
+
+def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: Callable[[str, Results], Any],
+              isolated: bool = False, progress: bool = True, log: Callable[[str], None] | None = None) -> None:
+    """`run_cases` for several studies at once: every uncached case of every study goes to the executor
+    in one batch (a run that several studies need runs once), so that no worker waits for a study's
+    last case; on_done(study, results) as soon as a study's cases are all in, in the order they finish."""
     log = log or (lambda s: print(s, flush=True))
     version = code_version()
     cache = runs_root() / "cache"
-    n = len(cases)
-    results: Results = {}
-    todo: list[tuple[Case, Scene, str, Path | None]] = []
-    for case in cases:
-        scene = parse_scene(case.raw())
-        key = cache_key(scene, version)
-        frames_dir = runs_root() / study / case.name if case.frames else None
-        hit = _read_cache(cache / key, case, scene, key, isolated)
-        for old in getattr(executor, "versions", ()) if hit is None else ():
-            old_key = cache_key(scene, old)
-            hit = _read_cache(cache / old_key, case, scene, old_key, isolated)
-            if hit is not None:
-                break
-        if hit is not None and (frames_dir is None or _frames_ok(frames_dir, key)):
-            results[case.name] = hit
-            log(f"[{len(results)}/{n}] {study}/{case.name}: cached ({hit.cost_s:.1f} s when run)")
-        else:
-            todo.append((case, scene, key, frames_dir))
-    tasks = [(case.name, simulate_raw, (scene.raw, str(fd) if fd else None, progress, isolated))
-             for case, scene, key, fd in todo]
-    done = len(results)
+    side = getattr(executor, "at_once", 1)
+    results: dict[str, dict] = {}
+    waiting: dict[tuple, list[tuple[str, Case, Scene, str, Path | None]]] = {}
+    for study, cases in studies:
+        results[study] = {}
+        for case in cases:
+            scene = parse_scene(case.raw())
+            key = cache_key(scene, version)
+            frames_dir = runs_root() / study / case.name if case.frames else None
+            hit = _read_cache(cache / key, case, scene, key, isolated, side)
+            for old in getattr(executor, "versions", ()) if hit is None else ():
+                old_key = cache_key(scene, old)
+                hit = _read_cache(cache / old_key, case, scene, old_key, isolated, side)
+                if hit is not None:
+                    break
+            if hit is not None and (frames_dir is None or _frames_ok(frames_dir, key)):
+                results[study][case.name] = hit
+                log(f"[{len(results[study])}/{len(cases)}] {study}/{case.name}: cached ({hit.cost_s:.1f} s when run)")
+            else:
+                waiting.setdefault((key, frames_dir), []).append((study, case, scene, key, frames_dir))
+    order = {study: cases for study, cases in studies}
+    pending = {study: sum(1 for w in waiting.values() for x in w if x[0] == study) for study in order}
+
+    def finish(study: str) -> None:
+        on_done(study, {c.name: results[study].get(c.name) for c in order[study]})
+
+    for study in order:
+        if pending[study] == 0:
+            finish(study)
+    todo = sorted(waiting.values(),               # the FEM's runs (the longest of a sweep) first: no lone tail
+                  key=lambda w: w[0][2].raw.get("solver", {}).get("method", "pm") != "fem")
+    tasks = [(w[0][1].name, simulate_raw, (w[0][2].raw, str(w[0][4]) if w[0][4] else None, progress, isolated))
+             for w in todo]
     t0 = time.perf_counter()
     for i, out in executor.map(tasks):
-        case, scene, key, frames_dir = todo[i]
-        done += 1
-        head = f"[{done}/{n}] {study}/{case.name}"
-        if isinstance(out, BaseException):
-            if not (case.optional or isinstance(out, Skipped)):
-                raise RuntimeError(f"{head} failed: {out!r}") from out
-            results[case.name] = None
-            log(f"{head}: skipped ({type(out).__name__}: {out})")
-            continue
-        if out["summary"].get("status") == "interrupted":
-            raise SystemExit(f"{head}: interrupted, not cached; rerun the study to continue")
-        _write_cache(cache / key, case, out, isolated, executor.label)
-        if frames_dir is not None:
-            (frames_dir / "case_key.txt").write_text(key + "\n")
-        res = _read_cache(cache / key, case, scene, key, False)
-        results[case.name] = res
-        s = res.summary
-        log(f"{head}: {s['status']}, {s.get('steps', '?')} steps, {res.cost_s:.1f} s "
-            f"(elapsed {time.perf_counter() - t0:.0f} s)")
-    return {c.name: results.get(c.name) for c in cases}
+        written = False
+        for study, case, scene, key, frames_dir in todo[i]:
+            head = f"[{len(results[study]) + 1}/{len(order[study])}] {study}/{case.name}"
+            if isinstance(out, BaseException):
+                if not (case.optional or isinstance(out, Skipped)):
+                    raise RuntimeError(f"{head} failed: {out!r}") from out
+                results[study][case.name] = None
+                log(f"{head}: skipped ({type(out).__name__}: {out})")
+            else:
+                if out["summary"].get("status") == "interrupted":
+                    raise SystemExit(f"{head}: interrupted, not cached; rerun the study to continue")
+                if not written and (isolated or _read_cache(cache / key, case, scene, key, True, sys.maxsize) is None):
+                    _write_cache(cache / key, case, out, isolated, executor)    # an isolated (timed) entry stays
+                    written = True
+                if frames_dir is not None:
+                    (frames_dir / "case_key.txt").write_text(key + "\n")
+                res = _read_cache(cache / key, case, scene, key, False)
+                results[study][case.name] = res
+                s = res.summary
+                log(f"{head}: {s['status']}, {s.get('steps', '?')} steps, {res.cost_s:.1f} s "
+                    f"(elapsed {time.perf_counter() - t0:.0f} s)")
+            pending[study] -= 1
+            if pending[study] == 0:
+                finish(study)
 
 
 KERNEL_FIELDS = ("solver.method", "solver.kinematics", "solver.elastic", ".model", ".softening",
@@ -326,11 +368,22 @@ def compile_kernels(raw: dict) -> str:
     return "ready"
 
 
+def _compile_weight(kernels: frozenset) -> int:
+    """A rough rank of a set of kernels by compile time: 1 + the state columns of each inelastic law in
+    it (the laws of a multi-group loop included)."""
+    from particle.laws import LAWS
+    laws = [law for path, what, *_ in kernels for law in ([k[0] for k in what] if path == "multistep" else [what])]
+    return sum(1 + LAWS[law].n_state for law in laws if law != "elastic")
+
+
 def warm_kernels(cases: Sequence[Case], executor, log: Callable[[str], None] | None = None) -> None:
     """Compile the particle method's kernels that the uncached cases need, each once and spread over the
-    executor's workers (two workers would otherwise compile the same kernels side by side, a minute
-    each for the concrete laws on a fresh machine): one short run per distinct scene file and set of
-    overrides that change the laws or kinematics (`KERNEL_FIELDS`); FEM cases need none."""
+    executor's workers (two workers would otherwise compile the same kernels side by side, half a minute
+    each for the concrete laws on a fresh machine): one short run per scene whose set of compiled
+    kernels (`Model.compiled_kernels`) brings kernels no earlier pick compiles, the scenes bringing the
+    most first (the longest compiles start first); FEM cases need none. Candidates: the first case per
+    scene file and set of overrides that change the laws or kinematics (`KERNEL_FIELDS`)."""
+    from particle.model import build_model
     log = log or (lambda s: print(s, flush=True))
     version, cache = code_version(), runs_root() / "cache"
     picks: dict[tuple, dict] = {}
@@ -342,9 +395,20 @@ def warm_kernels(cases: Sequence[Case], executor, log: Callable[[str], None] | N
             continue
         kind = (case.scene, tuple(o for o in case.overrides if any(f in o.split("=")[0] for f in KERNEL_FIELDS)))
         picks.setdefault(kind, raw)               # the first such case, whole (its overrides may depend on each other)
-    if not picks:
+    needs = {}
+    for kind, raw in picks.items():
+        try:
+            needs[kind] = build_model(parse_scene(raw)).compiled_kernels()
+        except Exception:                          # its cases report the error; compiling it tells nothing
+            continue
+    kinds, covered = [], set()
+    for kind in sorted(needs, key=lambda k: -len(needs[k])):
+        if needs[kind] - covered:
+            kinds.append(kind)
+            covered |= needs[kind]
+    kinds.sort(key=lambda k: -_compile_weight(needs[k]))
+    if not kinds:
         return
-    kinds = list(picks)
     tasks = [(f"compile-{k}", compile_kernels, (picks[kind],)) for k, kind in enumerate(kinds)]
     t0 = time.perf_counter()
     for done, (i, out) in enumerate(executor.map(tasks), 1):

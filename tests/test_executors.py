@@ -66,6 +66,14 @@ def test_a_scene_error_in_a_worker_comes_back_whole_and_the_pool_lives_on():
         pool.close()
 
 
+def test_an_isolated_pool_runs_every_task_in_a_fresh_process_jobs_at_once():
+    for jobs in (1, 2):
+        pool = Pool(jobs, isolated=True)
+        out = dict(pool.map([("p", _pid, (k,)) for k in range(4)]))
+        assert sorted(out) == [0, 1, 2, 3] and len(set(out.values())) == 4 and os.getpid() not in out.values()
+        assert pool.at_once == jobs and ("serial" in pool.label) == (jobs == 1)
+
+
 def test_serial_matches_the_pool():
     tasks = [("a", math.sqrt, (float(k),)) for k in range(4)]
     assert dict(Serial().map(tasks)) == {k: math.sqrt(k) for k in range(4)}

@@ -10,24 +10,25 @@ from particle.scene import load_scene, parse_scene
 from conftest import SCENES, block_scene
 
 
-def _python_steps(self, n):
-    for _ in range(n):
-        self.step(False)
-
-
-@pytest.mark.parametrize("scene_file, t_end", [("steel_beam_elastic.toml", 0.004),      # a load history
-                                               ("steel_beam_plastic.toml", 0.004),      # spring state
-                                               ("tension_plate.toml", 0.002),           # moving supports
-                                               ("rc_beam.toml", 0.002)])                # two bond groups
-def test_compiled_runs_of_steps_equal_the_python_step_loop_bit_for_bit(scene_file, t_end, monkeypatch):
-    # Stepper.steps does Stepper.step's operations in the same order, so every recorded number is equal
-    scene = load_scene(SCENES / scene_file, [f"solver.t_end={t_end}"])
-    fast = simulate(scene, progress=False)
-    monkeypatch.setattr(integrate.Stepper, "steps", _python_steps)
-    plain = simulate(scene, progress=False)
+@pytest.mark.parametrize("scene_file, t_end, every", [("steel_beam_elastic.toml", 0.004, 10),    # a load history
+                                                      ("steel_beam_elastic.toml", 0.004, 1),     # records every step
+                                                      ("steel_beam_plastic.toml", 0.004, 1),     # spring state
+                                                      ("tension_plate.toml", 0.002, 7),          # moving supports
+                                                      ("rc_beam.toml", 0.002, 3)])               # two bond groups
+def test_compiled_runs_of_steps_equal_the_python_step_loop_bit_for_bit(scene_file, t_end, every, monkeypatch, tmp_path):
+    # Stepper.steps and the records inside compiled calls (Stepper.recorded) do Stepper.step's
+    # operations in the same order, so every recorded number is equal; frames and checkpoints cut the
+    # compiled calls into pieces on the way
+    scene = load_scene(SCENES / scene_file, [f"solver.t_end={t_end}", f"output.history_every={every}",
+                                             "output.frames_every=97", "output.checkpoint_every=301"])
+    fast = simulate(scene, tmp_path / "fast", progress=False)
+    monkeypatch.setattr(integrate.Stepper, "_compilable", lambda self: False)       # every step in Python
+    plain = simulate(scene, tmp_path / "plain", progress=False)
     assert fast.summary["steps_done"] == plain.summary["steps_done"]
+    assert len(plain.t) > 10 and np.array_equal(fast.t, plain.t)
     for name in plain.columns:
         assert np.array_equal(fast.columns[name], plain.columns[name]), name
+    assert (tmp_path / "fast" / "frames.pvd").read_text() == (tmp_path / "plain" / "frames.pvd").read_text()
 
 
 def test_kernel_without_stress_store_gives_the_same_forces_and_leaves_stresses():

@@ -120,7 +120,7 @@ def test_the_hardening_law_is_selected_only_when_a_scene_asks_for_it():
         assert law_of(m).name == "elastoplastic_hardening"
     m = load_scene(SCENES / "steel_beam_plastic.toml", ['materials.steel.rate={kind="cowper_symonds"}']).materials["steel"]
     assert (m.params["rate_D"], m.params["rate_q"]) == (40.4, 5.0)
-    assert set(LAWS) >= {"elastic", "elastoplastic", "composite", "concrete", "concrete_exponential"}
+    assert set(LAWS) >= {"elastic", "elastoplastic", "composite", "concrete"}
 
 
 @pytest.mark.parametrize("override, field", [

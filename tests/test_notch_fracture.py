@@ -266,7 +266,8 @@ def test_crack_band_softening_slope_follows_from_the_fracture_energy():
         m = build_model(parse_scene(sc))
         assert m.bonds.band_width == pytest.approx(D, rel=1e-12)
         assert np.allclose(m.groups[0].par[:, 4], expect, rtol=1e-12)
-        assert m.groups[0].law.name == ("concrete" if softening == "linear" else "concrete_exponential")
+        assert m.groups[0].law.name == "concrete"                 # one law, the softening shape in its row
+        assert np.all(m.groups[0].par[:, 9] == float(softening == "exponential"))
     m4 = build_model(parse_scene(_tension(D, "linear", 1e-4, beta=4.0)))
     # beta = 4 (paper weights): h = c_int sum_offsets w |dx| r / (2 D), c_int = 4 / n0
     assert m4.bonds.band_width > D and math.isfinite(m4.bonds.band_width)

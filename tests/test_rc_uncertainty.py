@@ -92,11 +92,11 @@ def test_cohesion_kept_after_cracking():
     E, ft, c = 2e10, 3e6, 4.7e6
     taus = []
     for fades in (1.0, 0.0):
-        par = np.array([[E, E / 2.3, ft, 3e7, 1e8, c, 1.4, c, fades]])
+        par = np.array([[E, E / 2.3, ft, 3e7, 1e8, c, 1.4, c, fades, 0.0]])            # linear softening
         st = np.zeros((1, 6))
         eps = 2 * ft / E + 0.5 * ft / 1e8                                           # halfway down the softening
-        taus.append(concrete_stress(0, 0, eps, 1.0, par, st, False)[1])
-    sn = concrete_stress(0, 0, 2 * ft / E + 0.5 * ft / 1e8, 1.0, par, np.zeros((1, 6)), False)[0]
+        taus.append(concrete_stress(0, 0, eps, 1.0, par, st, 0.0)[1])
+    sn = concrete_stress(0, 0, 2 * ft / E + 0.5 * ft / 1e8, 1.0, par, np.zeros((1, 6)), 0.0)[0]
     assert taus[1] == pytest.approx(c - sn * 1.4)
     assert 0 < taus[0] < taus[1]
     scene = load_scene(SCENES / "rc_beam.toml", ["materials.concrete.cohesion_fades=false"])

@@ -52,3 +52,65 @@ def test_a_report_accepts_the_runs_of_a_named_older_code_version_only(tmp_path, 
     got = run_cases("x", [CASE], CacheOnly(["0ld0ld0ld0ld"]), progress=False, log=lambda s: None)["t1_short"]
     assert got is not None and got.key == f"{digest}-0ld0ld0ld0ld"
     assert run_versions({"a": got}) == "code version 0ld0ld0ld0ld (hash of particle/ and reference_fem/)"
+
+
+class Isolated(Serial):
+    """The serial executor, as if it ran isolated cases `at_once` at a time."""
+    def __init__(self, at_once: int):
+        self.at_once, self.label = at_once, f"isolated, {at_once} at once"
+
+
+@pytest.mark.verification
+def test_honest_timing_takes_no_run_timed_beside_more_cases_than_it_allows(tmp_path, monkeypatch):
+    # the quick sweep times its isolated cases two at a time; the full sweep must not reuse those times
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    side = run_cases("x", [CASE], Isolated(2), isolated=True, progress=False, log=lambda s: None)["t1_short"]
+    meta = json.loads((tmp_path / "cache" / side.key / "case.json").read_text())
+    assert meta["side_by_side"] == 2 and side.side_by_side == 2
+    lines = []
+    again = run_cases("x", [CASE], Isolated(2), isolated=True, progress=False, log=lines.append)["t1_short"]
+    assert "cached" in lines[0] and again.side_by_side == 2
+    lines = []
+    alone = run_cases("x", [CASE], Isolated(1), isolated=True, progress=False, log=lines.append)["t1_short"]
+    assert "cached" not in lines[0] and alone.side_by_side == 1
+
+
+class Recorder:
+    """An executor that records the tasks it is given and runs none."""
+    label = "recorder"
+
+    def __init__(self):
+        self.tasks = []
+
+    def map(self, tasks):
+        self.tasks += tasks
+        for i, _ in enumerate(tasks):
+            yield i, "ready"
+
+
+@pytest.mark.verification
+def test_the_kernel_warm_up_compiles_each_set_of_kernels_once_the_largest_first(tmp_path, monkeypatch):
+    # the DEM runs the PM's kernels and a second elastic case adds none: 19 candidate scenes of the quick
+    # sweep compiled as 5 side by side duplicated work; here three candidates need two short runs
+    from studies.common import warm_kernels
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    cases = [Case("a", "steel_beam_elastic.toml", ()), Case("b", "steel_beam_elastic.toml", ('solver.method="dem"',)),
+             Case("c", "rc_beam.toml", ())]
+    rec = Recorder()
+    warm_kernels(cases, rec, log=lambda s: None)
+    assert [t[2][0]["title"] for t in rec.tasks] == [cases[2].raw()["title"], cases[0].raw()["title"]]
+
+
+@pytest.mark.verification
+def test_a_rerun_for_frames_keeps_the_isolated_entry_of_the_same_run(tmp_path, monkeypatch):
+    # a study asking for frames reruns a case that an isolated study timed; its untimed run must not
+    # replace the timed entry (the isolated study would then find its case missing)
+    from dataclasses import replace
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    case = Case("t1_short", "steel_beam_elastic.toml", ("solver.t_end=1e-4",))
+    timed = run_cases("x", [case], Isolated(1), isolated=True, progress=False, log=lambda s: None)["t1_short"]
+    lines = []
+    run_cases("y", [replace(case, frames=True)], Serial(), progress=False, log=lines.append)
+    assert "cached" not in lines[0] and (tmp_path / "y" / "t1_short" / "frames.pvd").is_file()
+    again = run_cases("x", [case], Isolated(1), isolated=True, progress=False, log=lines.append)["t1_short"]
+    assert "cached" in lines[-1] and again.summary == timed.summary

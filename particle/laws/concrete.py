@@ -1,7 +1,7 @@
 """Concrete springs (paper Fig. 28): compression elastic-perfectly plastic, tension softening
-(linear, or exponential: the law `concrete_exponential`), Mohr-Coulomb shear.
+(linear or exponential, chosen by the row: one compiled law serves both), Mohr-Coulomb shear.
 
-Row (E, G_eff, ft, fc, Es, c, tan phi, c_residual, fades); state in `STATE`.
+Row (E, G_eff, ft, fc, Es, c, tan phi, c_residual, fades, exponential); state in `STATE`.
 """
 from __future__ import annotations
 
@@ -35,8 +35,9 @@ def _envelope(k, E, ft, Es, expo):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def concrete_stress(b, p, eps, gam, par, st, expo):
-    """Concrete springs (paper Fig. 28). par = (E, G, ft, fc, Es, c, tan phi, c_residual, fades).
+def concrete_stress(b, p, eps, gam, par, st, dt):
+    """Concrete springs (paper Fig. 28). par = (E, G, ft, fc, Es, c, tan phi, c_residual, fades,
+    exponential: 1 for exponential softening, 0 for linear).
 
     Normal: elastic-perfectly plastic in compression (fc, strain state st0); in tension linear to ft,
     then softening (initial slope Es; linear to zero, or exponential if `expo`, see `_envelope`), unloading secant to the origin (damage: st1 = largest
@@ -49,8 +50,8 @@ def concrete_stress(b, p, eps, gam, par, st, expo):
     (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit). Row and state are read first and
     written last (scalar code between: `particle.laws`).
     """
-    E, G, ft, fc, Es, c0, tanphi, cres, fades = (par[p, 0], par[p, 1], par[p, 2], par[p, 3], par[p, 4], par[p, 5],
-                                                 par[p, 6], par[p, 7], par[p, 8])
+    E, G, ft, fc, Es, c0, tanphi, cres, fades, expo = (par[p, 0], par[p, 1], par[p, 2], par[p, 3], par[p, 4],
+                                                       par[p, 5], par[p, 6], par[p, 7], par[p, 8], par[p, 9] > 0.5)
     ep, k, gp, failed, w, t_last = st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5]
     ee = eps - ep
     if ee >= 0.0:
@@ -85,10 +86,10 @@ def concrete_stress(b, p, eps, gam, par, st, expo):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def concrete_energy(b, p, eps, gam, sn, tau, par, st, expo):
+def concrete_energy(b, p, eps, gam, sn, tau, par, st):
     """Stored: 1/2 sn^2 / E_secant (tension) or / E, plus 1/2 tau^2 / G. Dissipated: plastic work plus
     the tensile work released, W_envelope(k) - 1/2 sigma_env(k) k."""
-    E, G, ft, Es = par[p, 0], par[p, 1], par[p, 2], par[p, 4]
+    E, G, ft, Es, expo = par[p, 0], par[p, 1], par[p, 2], par[p, 4], par[p, 9] > 0.5
     k, w = st[b, 1], st[b, 4]
     env, work = _envelope(k, E, ft, Es, expo)
     if sn > 0.0:
@@ -100,40 +101,17 @@ def concrete_energy(b, p, eps, gam, sn, tau, par, st, expo):
     return stored, w + work - 0.5 * env * k
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def linear_stress(b, p, eps, gam, par, st, dt):
-    return concrete_stress(b, p, eps, gam, par, st, False)
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def linear_energy(b, p, eps, gam, sn, tau, par, st):
-    return concrete_energy(b, p, eps, gam, sn, tau, par, st, False)
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def exponential_stress(b, p, eps, gam, par, st, dt):
-    return concrete_stress(b, p, eps, gam, par, st, True)
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def exponential_energy(b, p, eps, gam, sn, tau, par, st):
-    return concrete_energy(b, p, eps, gam, sn, tau, par, st, True)
-
-
 def _params(m: Material, shear_factor: float) -> list[float]:
     p = m.params
     return [m.E, shear_factor * m.G, p["tensile_strength"], p["compressive_strength"], p["softening_modulus"],
             p["cohesion"], np.tan(np.radians(p["friction_angle"])), p["residual_cohesion"],
-            float(p["cohesion_fades"])]
+            float(p["cohesion_fades"]), float(m.softening == "exponential")]
 
 
 STATE = ("compressive_plastic_strain", "max_tensile_strain", "plastic_shear", "shear_failed",
          "plastic_work", "shear_stress")
 PARAMETERS = (("E", "Pa"), ("nu", "-"), ("tensile_strength", "Pa"), ("compressive_strength", "Pa"),
               ("softening_modulus", "Pa"), ("cohesion", "Pa"), ("friction_angle", "deg"),
-              ("residual_cohesion", "Pa"), ("cohesion_fades", "-"))
-register(Law("concrete", PARAMETERS, _params, linear_stress, linear_energy,
-             lambda m: m.model == "concrete" and m.softening == "linear", STATE, (2, 3, 5, 7), 4, module=__name__))
-register(Law("concrete_exponential", PARAMETERS, _params, exponential_stress, exponential_energy,
-             lambda m: m.model == "concrete" and m.softening == "exponential", STATE, (2, 3, 5, 7), 4,
-             module=__name__))
+              ("residual_cohesion", "Pa"), ("cohesion_fades", "-"), ("softening", "linear | exponential"))
+register(Law("concrete", PARAMETERS, _params, concrete_stress, concrete_energy, lambda m: m.model == "concrete",
+             STATE, (2, 3, 5, 7), 4, module=__name__))
