@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import sys
 import time
 import tomllib
@@ -311,7 +312,7 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
                 results[study][case.name] = hit
                 log(f"[{len(results[study])}/{len(cases)}] {study}/{case.name}: cached ({hit.cost_s:.1f} s when run)")
             else:
-                waiting.setdefault((key, frames_dir), []).append((study, case, scene, key, frames_dir))
+                waiting.setdefault(key, []).append((study, case, scene, key, frames_dir))
     order = {study: cases for study, cases in studies}
     pending = {study: sum(1 for w in waiting.values() for x in w if x[0] == study) for study in order}
 
@@ -323,8 +324,9 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
             finish(study)
     todo = sorted(waiting.values(),               # the FEM's runs (the longest of a sweep) first: no lone tail
                   key=lambda w: w[0][2].raw.get("solver", {}).get("method", "pm") != "fem")
-    tasks = [(w[0][1].name, simulate_raw, (w[0][2].raw, str(w[0][4]) if w[0][4] else None, progress, isolated))
-             for w in todo]
+    frames = [next((x[4] for x in w if x[4] is not None), None) for w in todo]    # one run writes the frames
+    tasks = [(w[0][1].name, simulate_raw, (w[0][2].raw, str(fd) if fd else None, progress, isolated))
+             for w, fd in zip(todo, frames)]
     t0 = time.perf_counter()
     for i, out in executor.map(tasks):
         written = False
@@ -342,6 +344,8 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
                     _write_cache(cache / key, case, out, isolated, executor)    # an isolated (timed) entry stays
                     written = True
                 if frames_dir is not None:
+                    if frames_dir != frames[i]:           # another study's folder for the same run: a copy
+                        shutil.copytree(frames[i], frames_dir, dirs_exist_ok=True)
                     (frames_dir / "case_key.txt").write_text(key + "\n")
                 res = _read_cache(cache / key, case, scene, key, False)
                 results[study][case.name] = res

@@ -114,3 +114,28 @@ def test_a_rerun_for_frames_keeps_the_isolated_entry_of_the_same_run(tmp_path, m
     assert "cached" not in lines[0] and (tmp_path / "y" / "t1_short" / "frames.pvd").is_file()
     again = run_cases("x", [case], Isolated(1), isolated=True, progress=False, log=lines.append)["t1_short"]
     assert "cached" in lines[-1] and again.summary == timed.summary
+
+
+class Counting(Serial):
+    """The serial executor, counting the runs it is given."""
+    def __init__(self):
+        self.runs = 0
+
+    def map(self, tasks):
+        self.runs += len(tasks)
+        yield from super().map(tasks)
+
+
+@pytest.mark.verification
+def test_a_run_that_several_studies_need_runs_once_and_each_gets_its_frames(tmp_path, monkeypatch):
+    from dataclasses import replace
+    from studies.common import run_sweep
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    case = Case("t1_short", "steel_beam_elastic.toml", ("solver.t_end=1e-4",))
+    got, ex = {}, Counting()
+    run_sweep([("x", [case]), ("y", [replace(case, frames=True)]), ("z", [replace(case, frames=True)])], ex,
+              got.__setitem__, progress=False, log=lambda s: None)
+    assert ex.runs == 1 and sorted(got) == ["x", "y", "z"]
+    assert len({got[s]["t1_short"].key for s in got}) == 1
+    for s in ("y", "z"):
+        assert (tmp_path / s / "t1_short" / "frames.pvd").is_file()
