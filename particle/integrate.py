@@ -36,7 +36,6 @@ class Stepper:
     f_prev: np.ndarray = None
     u_prev: np.ndarray = None
     scale: float = 0.0
-    bad: int = 0
 
     def __post_init__(self):
         m = self.model
@@ -77,7 +76,8 @@ class Stepper:
             for _ in range(n):
                 self.step(False)
             return
-        self._finish(*self._compiled(n, False)[:3])
+        kinetic, strain, dissipated, _, bad = self._compiled(n, False)
+        self._finish(kinetic, strain, dissipated, bad)
 
     def _compilable(self) -> bool:
         """Whether runs of steps compile: a model of one bond group, or of several that `multistep`
@@ -91,12 +91,12 @@ class Stepper:
         return bool(self.ramps) and (self.n - 1) * self.dt < self.ramp_end
 
     def _compiled(self, n: int, store: bool, rsteps: np.ndarray = NO_STEPS, rec: np.ndarray = NO_ROWS,
-                  plan: tuple[np.ndarray, np.ndarray] = (NO_STEPS, NO_STEPS)) -> tuple[float, float, float, int]:
+                  plan: tuple[np.ndarray, np.ndarray] = (NO_STEPS, NO_STEPS)) -> tuple[float, float, float, int, int]:
         """n steps in one compiled call: the kernel of a model's one bond group (its n > 0 contract),
         or the loop over the group kernels of `multistep`; the steps `rsteps` (of this call, ascending)
         record the entries of `plan` (source codes, indices: `probes.ProbeSet.plan`) into the rows of
         `rec`, keeping the bond stresses there if `store`. Returns the kinetic, strain and dissipated
-        energy of the last step and the steps done; `bad` holds the energy check's code (`_finish`)."""
+        energy of the last step, the steps done and the energy check's code (0: passed; `_finish`)."""
         m = self.model
         hist, t0, dt = m.loads.history, self.n * self.dt, self.dt
         factors = np.empty((n, len(hist)))
@@ -112,12 +112,11 @@ class Stepper:
             run, rest = multistep.step_kernel(tuple(m.group_key(g, m.corotational) for g in m.groups)), groups
         done, self.external, kinetic, strain, dissipated, self.scale, bad = run(*head, *rest)
         self.n += done
-        self.bad = bad
-        return kinetic, strain, dissipated, done
+        return kinetic, strain, dissipated, done, bad
 
-    def _finish(self, kinetic: float, strain: float, dissipated: float) -> None:
+    def _finish(self, kinetic: float, strain: float, dissipated: float, bad: int) -> None:
         """After a compiled call: abort (`_check`, naming the failed step) if its energy check failed."""
-        if self.bad:
+        if bad:
             self.n -= 1
             self._check(self.n * self.dt, kinetic, strain, dissipated)
             self.n += 1
@@ -131,10 +130,10 @@ class Stepper:
             return False
         rec = np.zeros((len(rsteps), len(plan[0])))
         n0 = self.n
-        kinetic, strain, dissipated, done = self._compiled(n, store, rsteps, rec, plan)
-        kept = int(np.searchsorted(rsteps, done - 1 if self.bad else done))     # an aborted step keeps no record
+        kinetic, strain, dissipated, done, bad = self._compiled(n, store, rsteps, rec, plan)
+        kept = int(np.searchsorted(rsteps, done - 1 if bad else done))     # an aborted step keeps no record
         emit(n0 + rsteps[:kept], rec[:kept])
-        self._finish(kinetic, strain, dissipated)
+        self._finish(kinetic, strain, dissipated, bad)
         return True
 
     def step(self, record: bool) -> State | None:
@@ -144,8 +143,8 @@ class Stepper:
         first = self.n == 0
         if record and self._compilable() and not self._ramping():
             U_n, V_before = self.U.copy(), self.V.copy()
-            kinetic, strain, dissipated, _ = self._compiled(1, True, FIRST_STEP)
-            self._finish(kinetic, strain, dissipated)
+            kinetic, strain, dissipated, _, bad = self._compiled(1, True, FIRST_STEP)
+            self._finish(kinetic, strain, dissipated, bad)
             v_n = V_before if first else 0.5 * (V_before + self.V)
             return State(t, U_n, v_n, kinetic, strain, dissipated, self.external)
         F.fill(0.0)

@@ -116,10 +116,11 @@ class ProbeSet:
         (`kernels.record_state`: 0 energies, 1 prescribed accelerations, 2 U, 3 v, 4 + 2k sn and 5 + 2k
         tau of bond group k), in the order of `sample`."""
         codes = {"E": 0, "A": 1, "U": 2, "V": 3, "sn": 4, "tau": 5}
+        if not self.sources:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
         src = [np.full(len(idx), codes[s[0]] + (2 * s[1] if len(s) > 1 else 0), np.int64)
                for s, idx in zip(self.sources, self.picks)]
-        cat = (lambda parts: np.concatenate(parts).astype(np.int64)) if src else (lambda parts: np.zeros(0, np.int64))
-        return cat(src), cat(self.picks)
+        return np.concatenate(src), np.concatenate(self.picks).astype(np.int64)
 
     @property
     def reads_stresses(self) -> bool:

@@ -40,10 +40,10 @@ class PMStepper:
     """`integrate.Stepper` under the driver's contract; `checkpoint` holds U, V (half-step), the load
     bookkeeping (f_prev, u_prev), every bond group's state and stresses, step, work and energy scale."""
 
-    def __init__(self, inner: Stepper, probes: ProbeSet | None = None):
+    def __init__(self, inner: Stepper, probes: ProbeSet):
         self.inner = inner
         self.probes = probes
-        self.plan = probes.plan() if probes is not None else None
+        self.plan = probes.plan()           # resolved once: the entries each record copies
 
     @property
     def n(self) -> int:
@@ -62,9 +62,6 @@ class PMStepper:
     def recorded(self, n: int, rsteps: np.ndarray, emit: Callable[[np.ndarray, np.ndarray], None]) -> bool:
         """n steps with the records of the steps n + rsteps made inside the compiled call (`Stepper.recorded`);
         emit(steps, rows) gets the probes' sample rows (`ProbeSet.sample`). False: nothing done."""
-        if self.probes is None:
-            return False
-
         def out(steps: np.ndarray, rows: np.ndarray) -> None:
             self.probes.fill_accelerations(steps * self.inner.dt, rows)
             emit(steps, rows)

@@ -256,6 +256,12 @@ def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool,
     return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key, meta.get("side_by_side", 1))
 
 
+def _timed(entry: Path) -> bool:
+    """Whether a cache entry holds an isolated (timed) run."""
+    meta = entry / "case.json"
+    return meta.is_file() and bool(json.loads(meta.read_text()).get("isolated"))
+
+
 def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor) -> None:
     entry.mkdir(parents=True, exist_ok=True)
     write_history(entry / "history.csv", out["t"], out["columns"], out["units"])
@@ -340,7 +346,7 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
             else:
                 if out["summary"].get("status") == "interrupted":
                     raise SystemExit(f"{head}: interrupted, not cached; rerun the study to continue")
-                if not written and (isolated or _read_cache(cache / key, case, scene, key, True, sys.maxsize) is None):
+                if not written and (isolated or not _timed(cache / key)):
                     _write_cache(cache / key, case, out, isolated, executor)    # an isolated (timed) entry stays
                     written = True
                 if frames_dir is not None:

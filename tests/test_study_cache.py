@@ -90,8 +90,8 @@ class Recorder:
 
 @pytest.mark.verification
 def test_the_kernel_warm_up_compiles_each_set_of_kernels_once_the_largest_first(tmp_path, monkeypatch):
-    # the DEM runs the PM's kernels and a second elastic case adds none: 19 candidate scenes of the quick
-    # sweep compiled as 5 side by side duplicated work; here three candidates need two short runs
+    # the DEM runs the PM's kernels, so it adds no short run (in the quick sweep: 19 candidate scenes, 5
+    # distinct sets of kernels); the set that compiles most goes first
     from studies.common import warm_kernels
     monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
     cases = [Case("a", "steel_beam_elastic.toml", ()), Case("b", "steel_beam_elastic.toml", ('solver.method="dem"',)),
