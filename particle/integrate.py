@@ -55,7 +55,8 @@ class Stepper:
         self.ramp_end = max((T for T, _, _ in self.ramps), default=0.0)
         self.load_dofs = np.unique(np.concatenate([*m.loads.dofs, moving])).astype(np.int64)
         self.load_pos = [np.searchsorted(self.load_dofs, d) for d in m.loads.dofs]
-        self.moving_pos = np.searchsorted(self.load_dofs, moving)
+        self.reacting = np.zeros(len(self.load_dofs), np.bool_)      # per load dof: a moving support
+        self.reacting[np.searchsorted(self.load_dofs, moving)] = True
         self.base = np.zeros((len(m.loads.base), len(self.load_dofs)))
         for k, (pos, base) in enumerate(zip(self.load_pos, m.loads.base)):
             np.add.at(self.base[k], pos, base)
@@ -103,7 +104,7 @@ class Stepper:
         for k, h in enumerate(hist):
             factors[:, k] = [h((self.n + s) * dt) for s in range(n)] if n > 1 else h(t0)
         head = (n, self.n, self.U, self.V, self.F, self.inv_free, self.mass, dt, self.load_dofs, self.base, factors,
-                self.moving_pos, self.f_prev, self.u_prev, self.scale, self.external, rsteps, rec, *plan)
+                self.reacting, self.f_prev, self.u_prev, self.scale, self.external, rsteps, rec, *plan)
         calls = [m.force_kernel(k, g, m.corotational, store) for k, g in enumerate(m.groups)]
         groups = [(*args, m.area, g.par, g.st, g.sn, g.tau) for (_, args), g in zip(calls, m.groups)]
         if len(calls) == 1:                             # the group's kernel takes its arrays one by one
@@ -152,7 +153,7 @@ class Stepper:
         for k, h in enumerate(m.loads.history):
             self.factors[k] = h(t)
         self.external += kernels.external_forces(F.reshape(-1), self.U.reshape(-1), self.load_dofs, self.base,
-                                                 self.factors, self.moving_pos, self.f_prev, self.u_prev)
+                                                 self.factors, self.reacting, self.f_prev, self.u_prev)
         if self.ramps:
             self._ramp_velocity(t)
         if record:

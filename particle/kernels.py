@@ -63,7 +63,7 @@ def bond_kernel(law: str, corotational: bool = False, parallel: bool = False):
 def _bond_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float):
     """The compiled kernel of one spring law (named in `particle.laws`):
 
-    run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
+    run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, reacting, f_prev, u_prev, scale,
         external, rsteps, rec, rsrc, ridx, store, starts, mids, coff, C, <bond arrays>, A, par, st, sn, tau)
     -> (steps done, external work, kinetic, strain, dissipated energy [J], scale, bad).
 
@@ -88,8 +88,8 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float
     half = float(arm_factor)          # moment arm / r0: 1/2 (energy-consistent)
     stamp = get_law(law).stamp
 
-    @nb.njit(cache=True, nogil=True, error_model="numpy", parallel=threaded)
-    def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, external,
+    @nb.njit(cache=True, nogil=True, error_model="numpy")
+    def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, reacting, f_prev, u_prev, scale, external,
             rsteps, rec, rsrc, ridx, store, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par,
             st, sn, tau):
         kinetic = stored = dissipated = 0.0 * len(stamp)      # stamp: a cell, see above
@@ -102,14 +102,19 @@ def _bond_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float
                 record_state(r, rec, rsrc, ridx, Uf, Vf)
             if n > 0:
                 F[:] = 0.0
-            stored, dissipated = group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi,
-                                              bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau)
+            if threaded:            # a compile-time constant: the other branch is pruned
+                stored, dissipated = group_forces_threaded(name, corot, True, keep, half, U, F, dt, starts, mids,
+                                                           coff, C, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A,
+                                                           par, st, sn, tau)
+            else:
+                stored, dissipated = group_forces(name, corot, False, keep, half, U, F, dt, starts, mids, coff, C,
+                                                  bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau)
             if n == 0:
                 break
             if now:
                 record_stresses(r, rec, rsrc, ridx, 0, sn, tau)
             external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base,
-                                                        factors[step], moving_pos, f_prev, u_prev, scale, external,
+                                                        factors[step], reacting, f_prev, u_prev, scale, external,
                                                         stored, dissipated)
             if now:
                 record_energies(r, rec, rsrc, ridx, Vf, n0 + step == 0, kinetic, stored, dissipated, external)
@@ -166,7 +171,18 @@ def group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff
     are compile-time constants; `keep`: write sn, tau; `half` is the moment arm / r0. Serial: one pass
     over the bonds in order. Threaded: the chunks of `chunk_layout` in parallel; a thread writes the
     forces on the particles its chunk owns straight into F and the j-forces of its cross bonds into C,
-    scattered into F afterwards (no races, no per-bond test)."""
+    scattered into F afterwards (no races, no per-bond test).
+
+    A function of its own, not inlined: its compiled body is shared by every kernel and multi-group
+    loop that calls it with the same law and flags (inlining it, with the law inlined in it, made
+    numba type it anew in each: the tension plate's kernels compiled in 44 s, 21 s without)."""
+    raise NotImplementedError
+
+
+def group_forces_threaded(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx,
+                          sy, sr, ki, kj, pid, A, par, st, sn, tau):
+    """`group_forces` compiled with numba's parallel option (a called function does not inherit it), so
+    that its chunks run on the threads."""
     raise NotImplementedError
 
 
@@ -177,7 +193,6 @@ def _literal(*args) -> tuple | None:
     return tuple(a.literal_value for a in args)
 
 
-@overload(group_forces, prefer_literal=True, inline="always")
 def _group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
                   ki, kj, pid, A, par, st, sn, tau):
     flags = _literal(name, corot, threaded)
@@ -250,13 +265,17 @@ def _group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, cof
     return impl
 
 
+overload(group_forces, prefer_literal=True)(_group_forces)
+overload(group_forces_threaded, prefer_literal=True, jit_options={"parallel": True})(_group_forces)
+
+
 @nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def finish_step(step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale,
+def finish_step(step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base, factors, reacting, f_prev, u_prev, scale,
                 external, stored, dissipated):
     """The rest of a compiled time step once the bond forces are in F (every kernel's n > 0 contract):
     loads (`external_forces`), leapfrog (`advance`), the energy scale and check. Returns (external work,
     kinetic energy, scale, bad)."""
-    external += external_forces(Ff, Uf, dofs, base, factors, moving_pos, f_prev, u_prev)
+    external += external_forces(Ff, Uf, dofs, base, factors, reacting, f_prev, u_prev)
     kinetic = advance(U, V, F, inv_free, mass, dt, step == 0)
     total = kinetic + stored + dissipated
     scale = energy_scale(step, total, scale, dofs, f_prev, inv_free, dt)
@@ -299,31 +318,38 @@ def advance(U, V, F, inv_free, mass, dt, first):
     """Central differences (leapfrog): a = F/m on free dofs (inv_free = 1/m on free dofs, 0 on held
     ones; mass = m on every dof); V holds v(n - 1/2) on entry.
 
-    Returns the kinetic energy at t_n, sum 1/2 m v_n^2 with v_n = v(n - 1/2) + dt/2 a_n; leaves
-    V = v(n + 1/2) and U = u(n + 1). On the first step V holds v_0 and is first shifted to
-    v(-1/2) = v_0 - dt/2 a_0.
+    Returns the kinetic energy at t_n (`kinetic_energy`); leaves V = v(n + 1/2) and U = u(n + 1). On
+    the first step V holds v_0 and is first shifted to v(-1/2) = v_0 - dt/2 a_0.
     """
-    n, k = U.shape
-    ke = 0.0
+    Uf, Vf, Ff, inv, m = U.reshape(-1), V.reshape(-1), F.reshape(-1), inv_free.reshape(-1), mass.reshape(-1)
     h = 0.5 * dt
-    for p in range(n):
-        for d in range(k):
-            a = F[p, d] * inv_free[p, d]
-            v = V[p, d]
-            if first:
-                v -= h * a
-            v_half = v + h * a
-            ke += 0.5 * v_half * v_half * mass[p, d]
-            v += dt * a
-            V[p, d] = v
-            U[p, d] += dt * v
+    if first:
+        for i in range(Vf.shape[0]):
+            Vf[i] -= h * (Ff[i] * inv[i])
+    ke = kinetic_energy(Vf, Ff, inv, m, h)
+    for i in range(Vf.shape[0]):
+        v = Vf[i] + dt * (Ff[i] * inv[i])
+        Vf[i] = v
+        Uf[i] += dt * v
     return ke
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc"})
+def kinetic_energy(V, F, inv_free, mass, h):
+    """sum 1/2 m v_n^2 with v_n = v(n - 1/2) + h a_n, h = dt/2 (flat arrays). The sum may be
+    reassociated (vectorised: 5 against 1.6 ns a dof, measured at 9600 dofs): its round-off may
+    differ between machines of other vector widths; the motion (U, V) does not depend on it."""
+    ke = 0.0
+    for i in range(V.shape[0]):
+        vh = V[i] + h * (F[i] * inv_free[i])
+        ke += vh * vh * mass[i]
+    return 0.5 * ke
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def external_forces(F, U, dofs, base, factors, moving_pos, f_prev, u_prev):
-    """Add the loads sum_k factors[k] base[k] on `dofs` into the flat F; the dofs at `moving_pos` are
-    supports moving at a set velocity, whose reaction -F_internal does work. Returns the work
+def external_forces(F, U, dofs, base, factors, reacting, f_prev, u_prev):
+    """Add the loads sum_k factors[k] base[k] on `dofs` into the flat F; the dofs flagged in `reacting`
+    are supports moving at a set velocity, whose reaction -F_internal does work. Returns the work
     increment 1/2 (f_prev + f) . (u - u_prev) (trapezoidal rule) and updates f_prev, u_prev."""
     work = 0.0
     for p in range(dofs.shape[0]):
@@ -331,9 +357,8 @@ def external_forces(F, U, dofs, base, factors, moving_pos, f_prev, u_prev):
         for k in range(factors.shape[0]):
             f += factors[k] * base[k, p]
         d = dofs[p]
-        for q in range(moving_pos.shape[0]):
-            if moving_pos[q] == p:
-                f -= F[d]
+        if reacting[p]:
+            f -= F[d]
         F[d] += f
         work += 0.5 * (f_prev[p] + f) * (U[d] - u_prev[p])
         f_prev[p] = f

@@ -137,7 +137,7 @@ class Model:
         (or an elastic copy of them, `elastic_copy_groups`) are g."""
         if self.kernel == "structured":
             run = grid_kernel.grid_kernel(g.law.code, corotational, self.threaded(g))
-            two = grid_kernel.two_pass(g.law.code, corotational, store)
+            two = grid_kernel.two_pass(g.law.code, corotational)
             return run, (bool(store), *self.grid_groups[k].args(self.grid, two), *g.args()[4:])
         return kernels.bond_kernel(g.law.code, corotational, self.threaded(g)), (bool(store), *g.args())
 
@@ -215,8 +215,8 @@ class Model:
 def _idle_step_args(F: np.ndarray, dt: float) -> tuple:
     """The time-step arguments of a kernel call with n = 0 (a force call only; they go unused but for
     dt, which rate-dependent laws read), records included."""
-    empty, index, none = np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0))
-    return F, F, F, F, dt, index, none, none, index, empty, empty, 0.0, 0.0, index, none, index, index
+    empty, index, none, flags = np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0)), np.zeros(0, np.bool_)
+    return F, F, F, F, dt, index, none, none, flags, empty, empty, 0.0, 0.0, index, none, index, index
 
 
 def build_model(scene: Scene) -> Model:

@@ -59,7 +59,7 @@ def source(keys: tuple[GroupKey, ...]) -> str:
              "from particle.kernels import finish_step, group_forces, record_energies, record_state, record_stresses",
              "", "",
              '@nb.njit(cache=True, nogil=True, error_model="numpy")',
-             "def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, moving_pos, f_prev, u_prev, scale, "
+             "def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, reacting, f_prev, u_prev, scale, "
              f"external, rsteps, rec, rsrc, ridx, {groups}):",
              "    kinetic = stored = dissipated = 0.0",
              "    Ff, Uf, Vf = F.reshape(-1), U.reshape(-1), V.reshape(-1)",
@@ -85,7 +85,7 @@ def source(keys: tuple[GroupKey, ...]) -> str:
     lines += [f"            record_stresses(r, rec, rsrc, ridx, {k}, g{k}[{GROUP_ARGS - 1}], g{k}[{GROUP_ARGS}])"
               for k in range(len(keys))]
     lines += ["        external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, "
-              "base, factors[step], moving_pos, f_prev, u_prev, scale, external, stored, dissipated)",
+              "base, factors[step], reacting, f_prev, u_prev, scale, external, stored, dissipated)",
               "        if now:",
               "            record_energies(r, rec, rsrc, ridx, Vf, n0 + step == 0, kinetic, stored, dissipated, external)",
               "            r += 1",

@@ -111,15 +111,14 @@ def eigen_period(scene: Scene, near: float) -> float:
     m = build_model(scene)
     n = m.n_dofs
     free = np.setdiff1d(np.arange(n), m.fixed)
-    cols, U, F = [], np.zeros((m.particles.n, 3)), np.zeros((m.particles.n, 3))
-    for k in free:
+    K, U, F = np.empty((len(free), len(free))), np.zeros((m.particles.n, 3)), np.zeros((m.particles.n, 3))
+    for c, k in enumerate(free):            # dense columns (at most EIGEN_MAX_PARTICLES): one sparse matrix
         U.ravel()[k] = 1.0
         F.fill(0.0)
         m.internal_forces(U, F, store=False)
         U.ravel()[k] = 0.0
-        cols.append(sp.csc_matrix(-F.ravel()[free][:, None]))
-    K = sp.hstack(cols).tocsc()
-    K = 0.5 * (K + K.T)
+        K[:, c] = -F.ravel()[free]
+    K = sp.csc_matrix(0.5 * (K + K.T))
     M = sp.diags(m.particles.inertia.ravel()[free])
     w2 = eigsh(K, 3, M, sigma=(2 * np.pi / near) ** 2, which="LM", return_eigenvectors=False)
     T = 2 * np.pi / np.sqrt(w2[w2 > 0])

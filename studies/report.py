@@ -67,12 +67,28 @@ def history_figure(panels: Sequence[tuple[str, Sequence[dict]]], path: Path, yla
     for ax, (title, curves) in zip(axes.flat, panels):
         for c in curves:
             c = dict(c)
-            t, y = np.asarray(c.pop("t")), np.asarray(c.pop("y"))
+            t, y = thin(np.asarray(c.pop("t")), np.asarray(c.pop("y")))
             ax.plot(scale[0] * t, scale[1] * y, **c)
         ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     save(fig, path)
+
+
+def thin(t: np.ndarray, y: np.ndarray, buckets: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """A long curve for drawing: per bucket of consecutive samples its smallest and largest value, in
+    order, with the first and last sample (so every peak and trough stays where it is; a panel is about
+    600 pixels wide). Curves of up to 2 `buckets` samples are returned as they are."""
+    n = len(y)
+    if y.ndim != 1 or len(t) != n or n <= 2 * buckets:
+        return t, y
+    size = -(-n // buckets)
+    m = n // size * size
+    start = np.arange(0, m, size)
+    blocks = y[:m].reshape(-1, size)
+    tail = np.array([m + y[m:].argmin(), m + y[m:].argmax()] if m < n else [], np.int64)   # the last, shorter bucket
+    keep = np.unique(np.concatenate([[0, n - 1], start + blocks.argmin(axis=1), start + blocks.argmax(axis=1), tail]))
+    return t[keep], y[keep]
 
 
 def save(fig, path: Path) -> None:

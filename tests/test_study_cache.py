@@ -98,7 +98,22 @@ def test_the_kernel_warm_up_compiles_each_set_of_kernels_once_the_largest_first(
              Case("c", "rc_beam.toml", ())]
     rec = Recorder()
     warm_kernels(cases, rec, log=lambda s: None)
-    assert [t[2][0]["title"] for t in rec.tasks] == [cases[2].raw()["title"], cases[0].raw()["title"]]
+    assert [[r["title"] for r in t[2][0]] for t in rec.tasks] == [[cases[2].raw()["title"]], [cases[0].raw()["title"]]]
+
+
+@pytest.mark.verification
+def test_the_kernel_warm_up_compiles_a_shared_law_in_one_task_its_lightest_kernels_first(tmp_path, monkeypatch):
+    # the tension plate's concrete kernel and the RC beam's multi-group loop (concrete and composite)
+    # share the concrete law's bond forces: one worker compiles both, the plate first, so that the loop
+    # reuses its forces; compiled in two workers, the concrete law was compiled twice side by side
+    from studies.common import warm_kernels
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    cases = [Case("e", "steel_beam_elastic.toml", ()), Case("r", "rc_beam.toml", ()),
+             Case("t", "tension_plate.toml", ())]
+    rec = Recorder()
+    warm_kernels(cases, rec, log=lambda s: None)
+    titles = [[r["title"] for r in t[2][0]] for t in rec.tasks]
+    assert titles == [[cases[2].raw()["title"], cases[1].raw()["title"]], [cases[0].raw()["title"]]]
 
 
 @pytest.mark.verification

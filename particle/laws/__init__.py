@@ -13,8 +13,10 @@ A law's stress and energy functions are inlined into the kernels (`inline="alway
 row and state first, compute in scalar code, and write their state last: an array read or written
 inside a branch of an inlined function keeps a reference-count update (two atomic calls) per bond in
 the compiled loop, which made an elastic-plastic bond 14 times dearer in a micro-benchmark (46 against
-3.3 ns per bond). Helpers of scalars only stay plain compiled functions (LLVM inlines them; inlining
-them in numba's IR as well only costs compile time: the concrete kernel compiled in 35 s, 23 s without).
+3.3 ns per bond). So is a call to a compiled helper while the row or state array is live (a call can
+raise, and its error path releases the live arrays): helpers called between the reads and the writes
+are inlined too (the concrete law's stress and energy: 60 against 30 ns a bond); helpers called
+outside that span stay plain compiled functions (LLVM inlines them).
 
 The kernel reaches a law's compiled functions through `law_stress` / `law_energy` with the law's
 name as a compile-time string: the name is all the kernel's closure holds, so numba's disk cache

@@ -14,7 +14,7 @@ from ..scene import Material
 from . import Law, register
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _envelope(k, E, ft, Es, expo):
     """Tensile envelope of the normal concrete spring at the largest strain k: linear to ft at
     et = ft/E, then softening with initial slope Es, d = k - et:
@@ -48,11 +48,20 @@ def concrete_stress(b, p, eps, gam, par, st, dt):
     only friction. st4 = plastic work density, st5 = last shear stress. As the limit moves with sigma,
     the shear dissipation is booked as the work in minus the change of stored energy,
     (tau_old + tau) (tau_trial - tau) / 2G (exact for a fixed limit). Row and state are read first and
-    written last (scalar code between: `particle.laws`).
+    written last, the scalar code between in `_concrete_update`, inlined (`particle.laws`).
     """
     E, G, ft, fc, Es, c0, tanphi, cres, fades, expo = (par[p, 0], par[p, 1], par[p, 2], par[p, 3], par[p, 4],
                                                        par[p, 5], par[p, 6], par[p, 7], par[p, 8], par[p, 9] > 0.5)
     ep, k, gp, failed, w, t_last = st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5]
+    s, t, ep, k, gp, failed, w = _concrete_update(eps, gam, E, G, ft, fc, Es, c0, tanphi, cres, fades, expo, ep, k, gp,
+                                                  failed, w, t_last)
+    st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5] = ep, k, gp, failed, w, t
+    return s, t
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _concrete_update(eps, gam, E, G, ft, fc, Es, c0, tanphi, cres, fades, expo, ep, k, gp, failed, w, t_last):
+    """`concrete_stress` on scalars: (sigma, tau) and the new state (ep, k, gp, failed, w)."""
     ee = eps - ep
     if ee >= 0.0:
         if ee > k:
@@ -81,8 +90,7 @@ def concrete_stress(b, p, eps, gam, par, st, dt):
         w += 0.5 * (t_last + sign * lim) * (t - sign * lim) / G
         failed = 1.0
         t = sign * lim
-    st[b, 0], st[b, 1], st[b, 2], st[b, 3], st[b, 4], st[b, 5] = ep, k, gp, failed, w, t
-    return s, t
+    return s, t, ep, k, gp, failed, w
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
