@@ -43,8 +43,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """The command line; input problems and signals end with one line on stderr (see the module doc)."""
+    from .signals import remembered_interrupts
     try:
-        return _main(argv)
+        with remembered_interrupts():
+            return _main(argv)
     except KeyboardInterrupt:
         print("interrupted (SIGINT or SIGTERM) before the time loop; nothing was computed", file=sys.stderr)
         return 130

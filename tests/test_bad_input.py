@@ -408,6 +408,31 @@ def test_sigint_during_imports_is_one_line(tmp_path, capsys, monkeypatch):
     assert "Traceback" not in err and len(err.splitlines()) == 1 and "interrupted" in err
 
 
+def test_a_sigint_that_a_library_swallows_during_set_up_still_stops_the_run(tmp_path, capsys, monkeypatch):
+    """A SIGINT caught by a bare `except:` in the set-up (as a library's optional import can do) ran the
+    whole scene to `complete`, exit 0 (seen once in the real-process test below): it is remembered and
+    stops the run before the time loop, one line, exit 130."""
+    import json
+    import os
+    import signal
+    import time
+    from particle import solver_pm
+    real = solver_pm.build_model
+
+    def swallowing(scene):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+        except BaseException:                       # noqa: B036 (the library's bare except)
+            pass
+        return real(scene)
+    monkeypatch.setattr(solver_pm, "build_model", swallowing)
+    assert main(["run", str(T1), "--out", str(tmp_path), *SHORT]) == 130
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1 and "interrupted" in err
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "interrupted"
+
+
 @pytest.mark.slow
 def test_sigint_to_a_real_process_during_imports_or_set_up(tmp_path):
     """A real process, interrupted as soon as it has created its output folder (it then imports numba
