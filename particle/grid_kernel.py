@@ -28,7 +28,7 @@ from numba.extending import overload
 
 from . import perturb
 from .grid import BLOCK
-from .kernels import _literal, finish_step, record_energies, record_state, record_stresses
+from .kernels import finish_step, literal_values, record_energies, record_state, record_stresses
 from .laws import LAWS, get as get_law, law_energy, law_stress
 from .laws.elastic import elastic_energy, elastic_stress
 from .materials import ELASTIC
@@ -87,13 +87,12 @@ def _make_slots(uniform: bool):
     STATELESS) in small kinematics; `uniform` (one parameter row) bound at compile time. A separate
     function, so that the loop vectorises: rows k (uxk...) and k + s (uxj...), slot codes cds, factors
     c_k; adds c_k w_o f and the stored energy into ax, ay, am, ae; `store` (a half offset's run):
-    writes each bond's stresses into sn, tau at its index in bnd (kept densely in the loop, scattered
-    after it)."""
+    writes each bond's stresses into sn, tau at its index in bnd (kept densely in the caller's scratch
+    rows tsn, ttau in the loop, scattered after it)."""
     @nb.njit(cache=True, nogil=True, error_model="numpy")
     def slots(uxk, uyk, utk, uxj, uyj, utj, cds, cks, ax, ay, am, ae, w, exb, eyb, r, half, A, par, st, store, bnd,
-              sn, tau):
+              tsn, ttau, sn, tau):
         m = np.uint64(cds.shape[0])
-        tsn, ttau = np.empty(m), np.empty(m)
         for t in range(m):      # unsigned: no wrap-around test per access
             cd = cds[t]
             if uniform:
@@ -150,7 +149,7 @@ def grid_forces_threaded(name, corot, threaded, keep, half, U, F, dt, lo, hi, sh
 
 def _grid_forces(name, corot, threaded, keep, half, U, F, dt, lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images,
                  buf, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
-    flags = _literal(name, corot, threaded)
+    flags = literal_values(name, corot, threaded)
     if flags is None:
         return None
     law, corot_, _ = flags
@@ -171,6 +170,7 @@ def _grid_forces(name, corot, threaded, keep, half, U, F, dt, lo, hi, shift, gex
                 k0 = lo + q * block
                 k1 = min(hi, k0 + block)
                 acc = np.zeros((4, k1 - k0))       # per site: F_x, F_y, M, stored energy
+                scratch = np.empty((2, k1 - k0))   # per site: the stresses of one offset (`_make_slots`)
                 for o in range(2 * H):
                     s, w = shift[o], gw[o]
                     exb, eyb, r = gex[o], gey[o], gr0[o]
@@ -185,12 +185,13 @@ def _grid_forces(name, corot, threaded, keep, half, U, F, dt, lo, hi, shift, gex
                     bnd = bond[o, k_lo:k_hi]
                     one = par.shape[0] == 1               # one parameter row: p = 0, the loop vectorises
                     here = keep and o < H             # each bond's stresses once, from its lower site
+                    tsn, ttau = scratch[0, :k_hi - k_lo], scratch[1, :k_hi - k_lo]
                     if one:
                         _SLOTS_ONE_ROW(uxk, uyk, utk, uxj, uyj, utj, cds, cks, ax, ay, am, ae, w, exb, eyb, r, half,
-                                       A, par, st, here, bnd, sn, tau)
+                                       A, par, st, here, bnd, tsn, ttau, sn, tau)
                     else:
                         _SLOTS_ROWS(uxk, uyk, utk, uxj, uyj, utj, cds, cks, ax, ay, am, ae, w, exb, eyb, r, half, A,
-                                    par, st, here, bnd, sn, tau)
+                                    par, st, here, bnd, tsn, ttau, sn, tau)
                 for a in range(k1 - k0):
                     F[k0 + a, 0] += acc[0, a]
                     F[k0 + a, 1] += acc[1, a]

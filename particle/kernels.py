@@ -186,7 +186,7 @@ def group_forces_threaded(name, corot, threaded, keep, half, U, F, dt, starts, m
     raise NotImplementedError
 
 
-def _literal(*args) -> tuple | None:
+def literal_values(*args) -> tuple | None:
     """The literal values of numba argument types, or None if one is not a literal."""
     if not all(isinstance(a, (types.StringLiteral, types.BooleanLiteral)) for a in args):
         return None
@@ -195,7 +195,7 @@ def _literal(*args) -> tuple | None:
 
 def _group_forces(name, corot, threaded, keep, half, U, F, dt, starts, mids, coff, C, bi, bj, ex, ey, r0, sx, sy, sr,
                   ki, kj, pid, A, par, st, sn, tau):
-    flags = _literal(name, corot, threaded)
+    flags = literal_values(name, corot, threaded)
     if flags is None:
         return None
     law, corot_, threaded_ = flags

@@ -98,7 +98,8 @@ def test_the_kernel_warm_up_compiles_each_set_of_kernels_once_the_largest_first(
              Case("c", "rc_beam.toml", ())]
     rec = Recorder()
     warm_kernels(cases, rec, log=lambda s: None)
-    assert [[r["title"] for r in t[2][0]] for t in rec.tasks] == [[cases[2].raw()["title"]], [cases[0].raw()["title"]]]
+    titles = [[r["title"] for r in t[2][0]] for t in rec.tasks]
+    assert titles == [[cases[2].raw()["title"]], [cases[0].raw()["title"]]]
 
 
 @pytest.mark.verification
