@@ -200,7 +200,7 @@ def notch_cuts(scene: Scene, p: Particles, a: dict) -> np.ndarray:
 def _ghost_weight(p: Particles, image_sets, off: np.ndarray, w_off: np.ndarray) -> np.ndarray:
     """Sum of the weights of virtual particles: lattice sites within Ar holding no real or image particle."""
     occupied = np.concatenate([_site_keys(p.ij)] + [_site_keys(ij) for _, ij, _ in image_sets])
-    occupied = np.unique(occupied)
+    occupied = np.sort(occupied)           # repeats are harmless to the search below
     ghost = np.zeros(p.n)
     for (di, dj), w in zip(off, w_off):
         keys = _site_keys(p.ij + np.array([di, dj]))

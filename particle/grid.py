@@ -139,12 +139,14 @@ def _group(grid: Grid, g, b, o_of_bond: np.ndarray):
     o = o_of_bond[g.index[local]]
     i, j = g.arrays["i"][local].astype(np.int64), g.arrays["j"][local].astype(np.int64)
     row = g.arrays["pid"][local].astype(np.int64) + 1
+    seen = np.zeros(2 * H * S, bool)
     for oo, site in ((o, i), (o + H, j)):
         flat = oo * S + site
-        if len(np.unique(flat)) != len(flat):
-            return "two bonds of one group on the same lattice slot"
+        seen[flat] = True
         code.reshape(-1)[flat] = row
         bond.reshape(-1)[flat] = local
+    if np.count_nonzero(seen) != 2 * len(local):
+        return "two bonds of one group on the same lattice slot"
     rows = np.concatenate([i, j, g.arrays["i"][is_image].astype(np.int64)])
     nx = grid.nx
     lo = int(rows.min() // nx) * nx if len(rows) else 0

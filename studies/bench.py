@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -21,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from particle.model import build_model
-from particle.output import peak_memory_mb
+from particle.output import atomic_write_text, peak_memory_mb
 from particle.run import simulate
 from particle.scene import load_scene, parse_scene
 from particle.timestep import stable_dt
@@ -149,13 +150,17 @@ def bytes_moved(df: pd.DataFrame) -> pd.Series:
 
 
 PM_VARIANTS = {"as printed": (), "corrected": ("solver.shear_factor=2",)}   # corrected: lattice shear modulus = G
+TOLERANCES = {"elastic": (3.0, 1.5, 1.0, 0.5, 0.2), "J2": (3.0, 1.5, 1.0, 0.5)}     # % of the reference peak
+T1_SCENES = {"elastic": "steel_beam_elastic.toml", "J2": "steel_beam_plastic.toml"}
+REFERENCE_GRIDS = (0.04, 0.02)      # FEM quad2 h [m], coarse to fine: the finest is the reference
+SPEEDUP_TARGET = 5.0                # the particle method at least this much faster at every tolerance it reaches
 
 
-def _t1_run(scene_file: str, method: str, spacing: float, element: str = "quad2",
-            extra: tuple[str, ...] = ()) -> tuple[float, float, int]:
-    """(first peak of the load point [m], wall time [s] of the whole simulate call, steps) to 12 ms; the
-    median wall of three runs when a run is short. The wall time is measured around the call, so the set-up
-    is counted once for every solver."""
+def t1_run(scene_file: str, method: str, spacing: float, element: str = "quad2",
+           extra: tuple[str, ...] = ()) -> tuple[float, float, int]:
+    """(first peak of the load point [m], wall time [s] of the whole simulate call, steps) to 12 ms, after a
+    warm-up run in this process; the median wall of three runs when a run is short. The wall time is
+    measured around the call, so the set-up is counted once for every solver."""
     over = [f'solver.method="{method}"', f"bodies.beam.spacing={spacing}", "solver.t_end=0.012",
             "output.history_every=5", f'solver.fem_element="{element}"', *extra]
     simulate(load_scene(SCENES / scene_file, over[:1] + over[4:] + ["solver.t_end=1e-5"]), progress=False)   # warm-up
@@ -169,60 +174,104 @@ def _t1_run(scene_file: str, method: str, spacing: float, element: str = "quad2"
     return first_peak(res.t, -res.columns["load_point_v"])[0], float(np.median(walls)), res.summary["steps"]
 
 
-def t1_equal_accuracy(quick: bool) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """T1 elastic and J2: peak error against the converged reference and wall time for PM and FEM runs,
-    and per tolerance the cheapest run of each within it (the equal-accuracy ratio)."""
+def _fresh_t1_run(*args) -> tuple[float, float, int]:
+    """`t1_run` in a fresh process (``--t1-run``): no run leaves caches or memory to the next."""
+    r = subprocess.run([sys.executable, "-m", "studies.bench", "--t1-run", json.dumps(args)], capture_output=True,
+                       text=True, cwd=ROOT, check=True)
+    return tuple(json.loads(r.stdout.strip().splitlines()[-1]))
+
+
+def equal_accuracy_cases(quick: bool) -> list[tuple[str, float, str, str]]:
+    """(method, spacing [m], FEM element or "-", PM variant or "-") of the candidate runs; the reference grids
+    (FEM quad2 at REFERENCE_GRIDS) run apart, the coarser of them is a candidate too."""
+    pm = (0.04, 0.02) + (() if quick else (0.01, 0.005))
+    fem = [("quad1", 0.04)] + ([] if quick else [("quad1", 0.02), ("quad1", 0.01)])
+    return ([("pm", s, "-", v) for v in PM_VARIANTS for s in pm] + [("fem", s, e, "-") for e, s in fem]
+            + [("fem", s, "quad2", "-") for s in REFERENCE_GRIDS[:-1]])
+
+
+def t1_equal_accuracy(quick: bool, run=None) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """T1 elastic and J2, each run in a fresh process: first peak of the load point against the converged
+    FEM (quad2 on REFERENCE_GRIDS, the finest the reference, its uncertainty by `gci.verdict`), wall
+    time, and per tolerance the cheapest run of each method within it. The elastic runs also carry their
+    difference from the Timoshenko series (model form of the beam theory, not the judge).
+    Returns (runs, references, ratios)."""
+    from .gci import verdict
+    run = run or _fresh_t1_run
     beam = Beam(L=3.2, h=0.2, b=0.1, E=2e11, nu=0.3, rho=7850.0)
     t = np.linspace(0, 0.04, 40001)
-    ref = {"elastic": (first_peak(t, midspan_response(timoshenko_modes(beam), t, [0, 2.5e-3, 5e-3], [0, 1e6, 0]))[0],
-                       "Timoshenko series")}
-    j2_ref = ("fem", 0.04 if quick else 0.02, "quad2")
-    peak, _, _ = _t1_run("steel_beam_plastic.toml", *j2_ref)
-    ref["J2"] = (peak, f"FEM quad2 h = {1e3 * j2_ref[1]:.0f} mm, J2")
-    cases = [("pm", s, "-", v) for v in PM_VARIANTS for s in (0.04, 0.02) + (() if quick else (0.01,))]
-    cases += [("fem", 0.04, "quad1", "-"), ("fem", 0.02, "quad1", "-"), ("fem", 0.04, "quad2", "-")]
-    rows = []
-    for kind, scene_file in (("elastic", "steel_beam_elastic.toml"), ("J2", "steel_beam_plastic.toml")):
-        for method, spacing, element, variant in cases:
-            pk, wall, steps = _t1_run(scene_file, method, spacing, "quad2" if element == "-" else element,
-                                      PM_VARIANTS.get(variant, ()))
+    series = first_peak(t, midspan_response(timoshenko_modes(beam), t, [0, 2.5e-3, 5e-3], [0, 1e6, 0]))[0]
+    rows, refs = [], []
+    for kind, scene_file in T1_SCENES.items():
+        grid = {}
+        for h in REFERENCE_GRIDS:
+            grid[h] = run(scene_file, "fem", h, "quad2")
+            print(f"  T1 {kind} reference FEM quad2 h = {1e3 * h:.0f} mm: peak {1e3 * grid[h][0]:.4f} mm, "
+                  f"{grid[h][1]:.2f} s", file=sys.stderr)
+        v = verdict([*grid], [p for p, _, _ in grid.values()])
+        ref = grid[REFERENCE_GRIDS[-1]][0]
+        refs.append({"case": kind, "reference": f"FEM quad2 h = {1e3 * REFERENCE_GRIDS[-1]:.0f} mm",
+                     "peak_mm": 1e3 * ref, "uncertainty_pct": v["uncertainty [%]"],
+                     "uncertainty_rule": v["uncertainty rule"], "grids_mm": " / ".join(f"{1e3 * h:.0f}" for h in grid),
+                     "wall_s": grid[REFERENCE_GRIDS[-1]][1],
+                     "series_peak_mm": 1e3 * series if kind == "elastic" else np.nan,
+                     "reference_minus_series_pct": 100 * (ref / series - 1) if kind == "elastic" else np.nan})
+        for method, spacing, element, variant in equal_accuracy_cases(quick):
+            known = grid.get(spacing) if (method, element) == ("fem", "quad2") else None
+            pk, wall, steps = known or run(scene_file, method, spacing, "quad2" if element == "-" else element,
+                                           PM_VARIANTS.get(variant, ()))
             rows.append({"case": kind, "method": method, "variant": variant, "element": element, "spacing_m": spacing,
-                         "peak_mm": 1e3 * pk, "error_pct": 100 * (pk / ref[kind][0] - 1), "wall_s": wall,
-                         "steps": steps, "reference": ref[kind][1]})
-            print(f"  T1 {kind} {method} {variant} {element} D={spacing}: peak {1e3 * pk:.3f} mm "
-                  f"({rows[-1]['error_pct']:+.2f} %), {wall:.2f} s", file=sys.stderr)
-    runs = pd.DataFrame(rows)
-    return runs, equal_accuracy_ratios(runs)
+                         "peak_mm": 1e3 * pk, "error_pct": 100 * (pk / ref - 1), "wall_s": wall, "steps": steps,
+                         "series_error_pct": 100 * (pk / series - 1) if kind == "elastic" else np.nan})
+            print(f"  T1 {kind} {method} {variant} {element} D = {1e3 * spacing:g} mm: peak {1e3 * pk:.4f} mm "
+                  f"({rows[-1]['error_pct']:+.3f} %), {wall:.2f} s", file=sys.stderr)
+    runs, refs = pd.DataFrame(rows), pd.DataFrame(refs)
+    return runs, refs, equal_accuracy_ratios(runs, refs)
 
 
-def equal_accuracy_ratios(runs: pd.DataFrame, tolerances: tuple[float, ...] = (3.0, 1.5, 1.0, 0.5)) -> pd.DataFrame:
-    """Per case, PM variant and tolerance: the cheapest PM run and the cheapest FEM run (and quad2 run) within the
-    tolerance of the reference, and the wall-time ratio FEM / PM."""
+def equal_accuracy_ratios(runs: pd.DataFrame, refs: pd.DataFrame | None = None,
+                          tolerances: dict[str, tuple[float, ...]] | None = None) -> pd.DataFrame:
+    """Per case, PM variant ("either" = the cheapest of both) and tolerance: the cheapest PM run and the
+    cheapest FEM run (and quad2 run) within the tolerance of the reference, FEM / PM wall time, which
+    method reaches it, and whether the tolerance lies above 3 x the reference's uncertainty (`judged`)."""
     ratios = []
     best = lambda d: d.loc[d["wall_s"].idxmin()] if len(d) else None
-    label = lambda r: ("none" if r is None else f"D = {1e3 * r['spacing_m']:.0f} mm" if r["method"] == "pm"
-                       else f"{r['element']} h = {1e3 * r['spacing_m']:.0f} mm")
+    label = lambda r: ("none" if r is None else f"D = {1e3 * r['spacing_m']:g} mm" if r["method"] == "pm"
+                       else f"{r['element']} h = {1e3 * r['spacing_m']:g} mm")
+    unc = {} if refs is None else dict(zip(refs["case"], refs["uncertainty_pct"]))
     for kind, g in runs.groupby("case", sort=False):
-        for variant in g.loc[g["method"] == "pm", "variant"].unique():
-            for tol in tolerances:
+        variants = list(g.loc[g["method"] == "pm", "variant"].unique())
+        for variant in variants + ["either"]:
+            for tol in (tolerances or TOLERANCES).get(kind, ()):
                 ok = g[g["error_pct"].abs() <= tol]
-                pm, fem = ok[(ok["method"] == "pm") & (ok["variant"] == variant)], ok[ok["method"] == "fem"]
-                q2 = fem[fem["element"] == "quad2"]
-                p, f, f2 = best(pm), best(fem), best(q2)
-                ratios.append({"case": kind, "pm_variant": variant, "tolerance_pct": tol, "cheapest_pm": label(p),
+                pm = ok[(ok["method"] == "pm") & (ok["variant"].isin(variants if variant == "either" else [variant]))]
+                fem = ok[ok["method"] == "fem"]
+                p, f, f2 = best(pm), best(fem), best(fem[fem["element"] == "quad2"])
+                ratios.append({"case": kind, "pm_variant": variant, "tolerance_pct": tol,
+                               "cheapest_pm": label(p) + (f" ({p['variant']})" if variant == "either" and p is not None
+                                                          else ""),
                                "pm_s": p["wall_s"] if p is not None else np.nan, "cheapest_fem": label(f),
                                "fem_s": f["wall_s"] if f is not None else np.nan,
                                "fem_over_pm": f["wall_s"] / p["wall_s"] if p is not None and f is not None else np.nan,
                                "fem_quad2_over_pm": (f2["wall_s"] / p["wall_s"] if p is not None and f2 is not None
-                                                     else np.nan)})
+                                                     else np.nan),
+                               "reached_by": {(True, True): "both", (True, False): "PM only", (False, True): "FEM only",
+                                              (False, False): "neither"}[(p is not None, f is not None)],
+                               "judged": bool(tol > 3 * unc.get(kind, 0.0))})
     return pd.DataFrame(ratios)
+
+
+def equal_accuracy_speedup(ratio: pd.DataFrame) -> float:
+    """The smallest FEM / PM over the judged tolerances that the PM (either variant) reaches: inf where only the
+    PM reaches one, NaN where it reaches none."""
+    r = ratio[(ratio["pm_variant"] == "either") & ratio["judged"] & ratio["reached_by"].isin(("both", "PM only"))]
+    return float(r["fem_over_pm"].fillna(np.inf).min()) if len(r) else float("nan")
 
 
 def t1_timing(repeats: int = 7) -> dict:
     """T1 elastic, 800 particles, 40 ms with every output file: median total wall time (set-up, time loop,
     history, summary, frames) and output share in this process (compiled code warm), and one fresh
     process with an empty compilation cache (the one-off compile) and one with the cache warm."""
-    import subprocess
     import tempfile
     scene = SCENES / "steel_beam_elastic.toml"
     simulate(load_scene(scene, ["solver.t_end=1e-4"]), out_dir=tempfile.mkdtemp(), progress=False)
@@ -240,7 +289,7 @@ def t1_timing(repeats: int = 7) -> dict:
             f"print(time.perf_counter() - t)")
     fresh = {}
     for label, cache in (("cold", tempfile.mkdtemp()), ("warm", None)):
-        env = {**__import__("os").environ, **({"NUMBA_CACHE_DIR": cache} if cache else {})}
+        env = {**os.environ, **({"NUMBA_CACHE_DIR": cache} if cache else {})}
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
         fresh[label] = float(r.stdout.split()[-1])
     return {"total_s": float(np.median(walls)), "output_share": float(np.median(shares)),
@@ -276,10 +325,12 @@ TARGETS = {      # the issue's table: (measure, target, comparison)
     "t1_fresh": ("T1 in a fresh process, numba cache warm [s]", 1.0, "<="),
     "big_setup": ("large scene set-up [s]", 30.0, "<="),
     "big_memory": ("large scene peak resident memory [MB]", 6000.0, "<="),
+    "equal_accuracy": ("T1 at equal accuracy: FEM / PM wall time, smallest over the tolerances the PM reaches [x]",
+                       SPEEDUP_TARGET, ">="),
 }
 
 
-def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None) -> pd.DataFrame:
+def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd.DataFrame | None = None) -> pd.DataFrame:
     """Measured against target, per kernel layout where the measure depends on it."""
     rows = []
     big_rows = df["particles"] >= LARGE
@@ -309,6 +360,8 @@ def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None) -> pd.Dat
     if big is not None:
         add("big_setup", big["setup_s"], big["kernel"], str(big["particles"]))
         add("big_memory", big["peak_rss_mb"], big["kernel"], str(big["particles"]))
+    if ratio is not None:
+        add("equal_accuracy", equal_accuracy_speedup(ratio), "-", "T1")
     return pd.DataFrame(rows)
 
 
@@ -325,9 +378,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--triad-size", type=int, default=20_000_000, help="elements of each STREAM triad array")
     ap.add_argument("--out", default=str(ROOT / "reports" / "performance"))
     ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
+    ap.add_argument("--t1-run", default=None, help=argparse.SUPPRESS)          # one fresh-process T1 run (JSON args)
     args = ap.parse_args(argv)
     if args.million:
         print(json.dumps(million_steps(args.million)))
+        return 0
+    if args.t1_run:
+        a = json.loads(args.t1_run)
+        print(json.dumps(t1_run(*a[:4], tuple(a[4]) if len(a) > 4 else ())))
         return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -353,8 +411,7 @@ def main(argv: list[str] | None = None) -> int:
     df["bytes_moved_per_bond"] = bytes_moved(df)
     df["bandwidth_fraction"] = (df["bond_updates_per_s"] * df["bytes_moved_per_bond"]
                                 / (np.where(df["threads"] > 1, bw2, bw) * 1e9))
-    df.to_csv(out / "table.csv", index=False)
-    _markdown(df, out / "table.md")
+    _write_table(df, out / "table")
     _figure(df, out / "throughput.png")
     t1 = None if args.no_t1 else t1_timing()
     if t1 is not None:
@@ -367,28 +424,29 @@ def main(argv: list[str] | None = None) -> int:
         big = json.loads(r.stdout.strip().splitlines()[-1])
         print(f"  {big['particles']} particles, {big['steps']} steps: set-up {big['setup_s']:.1f} s, run "
               f"{big['run_s']:.1f} s, peak {big['peak_rss_mb']:.0f} MB", file=sys.stderr)
-    targets = targets_table(df, t1, big)
-    targets.to_csv(out / "targets.csv", index=False)
-    _markdown(targets, out / "targets.md")
-    eq = ratio = None
+    eq = refs = ratio = None
     if not args.no_accuracy:
-        eq, ratio = t1_equal_accuracy(args.quick)
-        for name, frame in (("equal_accuracy", eq), ("equal_accuracy_ratio", ratio)):
-            frame.to_csv(out / f"{name}.csv", index=False)
-            _markdown(frame, out / f"{name}.md")
-    (out / "runs.json").write_text(json.dumps({"load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
-                                               "large": big}, indent=2) + "\n")
-    _readme(df, targets, eq, ratio, bw, bw2, t1, big, load, out / "README.md")
+        eq, refs, ratio = t1_equal_accuracy(args.quick)
+        for name, frame in (("equal_accuracy", eq), ("equal_accuracy_reference", refs),
+                            ("equal_accuracy_ratio", ratio)):
+            _write_table(frame, out / name)
+    targets = targets_table(df, t1, big, ratio)
+    _write_table(targets, out / "targets")
+    atomic_write_text(out / "runs.json", json.dumps({"load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
+                                                     "large": big}, indent=2) + "\n")
+    _readme(df, targets, eq, refs, ratio, bw, bw2, t1, big, load, out / "README.md")
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
 
-def _markdown(df: pd.DataFrame, path: Path) -> None:
+def _write_table(df: pd.DataFrame, stem: Path) -> None:
+    """stem.csv (full precision) and stem.md (4 significant digits), each written atomically."""
     cols = list(df.columns)
     fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
-    path.write_text("\n".join(lines) + "\n")
+    atomic_write_text(stem.with_suffix(".csv"), df.to_csv(index=False))
+    atomic_write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
 
 
 def _figure(df: pd.DataFrame, path: Path) -> None:
@@ -405,11 +463,13 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}{path.suffix}")
+    fig.savefig(tmp, dpi=120)
     plt.close(fig)
+    os.replace(tmp, path)
 
 
-def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, ratio, bw: float, bw2: float, t1: dict | None,
+def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float, bw2: float, t1: dict | None,
             big: dict | None, load: list[str], path: Path) -> None:
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
     text = [
@@ -447,19 +507,34 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, ratio, bw: float, bw2: 
                  f"peak resident memory {big['peak_rss_mb']:.0f} MB."]
     if ratio is not None:
         text += ["", "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
-                 "Cheapest run within each tolerance of the reference (equal_accuracy_ratio.csv); wall time "
-                 "around the whole simulate call, set-up counted once for every solver.", ""]
-        for _, r in ratio.iterrows():
-            text.append(f"- {r['case']} within {r['tolerance_pct']:g} %: PM {r['pm_variant']} {r['cheapest_pm']} "
-                        f"({r['pm_s']:.2f} s), FEM {r['cheapest_fem']} ({r['fem_s']:.2f} s): FEM/PM = "
-                        f"{r['fem_over_pm']:.2f}")
-        text += ["", "All runs (equal_accuracy.csv):", ""]
+                 "Every run in a fresh process after a warm-up run; wall time around the whole simulate call, the "
+                 "set-up counted once for every solver. Reference: the converged FEM "
+                 "(equal_accuracy_reference.csv):", ""]
+        for _, r in refs.iterrows():
+            text.append(f"- {r['case']}: {r['reference']}, peak {r['peak_mm']:.4f} mm, numerical uncertainty "
+                        f"{r['uncertainty_pct']:.3g} % ({r['uncertainty_rule']}, quad2 h = {r['grids_mm']} mm)"
+                        + (f"; the Timoshenko series gives {r['series_peak_mm']:.4f} mm, the converged 2D continuum "
+                           f"differs from the beam theory by {r['reference_minus_series_pct']:+.3f} % (model form)"
+                           if np.isfinite(r["series_peak_mm"]) else ""))
+        either = ratio[ratio["pm_variant"] == "either"]
+        text += ["", f"Cheapest run of each method within each tolerance, the particle method printed or corrected, any "
+                 f"D (equal_accuracy_ratio.csv; target FEM / PM >= {SPEEDUP_TARGET:g} at every tolerance the PM "
+                 f"reaches; `judged` only above 3 x the reference's uncertainty):", "",
+                 "| case | tolerance [%] | cheapest PM | PM [s] | cheapest FEM | FEM [s] | FEM / PM | reached by |",
+                 "|---|--:|---|--:|---|--:|--:|---|"]
+        text += [f"| {r['case']} | {r['tolerance_pct']:g} | {r['cheapest_pm']} | {fmt(r['pm_s'])} | "
+                 f"{r['cheapest_fem']} | {fmt(r['fem_s'])} | {fmt(r['fem_over_pm'])} | {r['reached_by']}"
+                 f"{'' if r['judged'] else ' (not judged)'} |" for _, r in either.iterrows()]
+        text += ["", "All runs (equal_accuracy.csv; error against the reference, and for the elastic case against "
+                 "the series):", ""]
         for _, r in eq.iterrows():
-            text.append(f"- {r['case']} {r['method']} {r['variant']} {r['element']} D = {r['spacing_m']} m: peak "
-                        f"{r['peak_mm']:.2f} mm ({r['error_pct']:+.2f} % against {r['reference']}), {r['wall_s']:.2f} s")
-    text += ["", "Tables: targets, table (kernel), equal_accuracy*, as .csv and .md; runs.json; figure throughput.png.",
+            text.append(f"- {r['case']} {r['method']} {r['variant']} {r['element']} D = {1e3 * r['spacing_m']:g} mm: "
+                        f"peak {r['peak_mm']:.4f} mm ({r['error_pct']:+.3f} %"
+                        + (f"; {r['series_error_pct']:+.3f} % against the series" if np.isfinite(r["series_error_pct"])
+                           else "") + f"), {r['wall_s']:.2f} s, {r['steps']} steps")
+    text += ["", "Tables: targets, table (kernel), equal_accuracy, equal_accuracy_reference, equal_accuracy_ratio, as .csv and .md; runs.json; figure throughput.png.",
              "Regenerate: `python -m studies.bench` (`--quick`, `--sizes`, `--big`, `--no-accuracy`, `--no-t1`)."]
-    path.write_text("\n".join(text) + "\n")
+    atomic_write_text(path, "\n".join(text) + "\n")
 
 
 if __name__ == "__main__":

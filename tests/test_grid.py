@@ -120,11 +120,14 @@ def test_a_scene_the_lattice_layout_cannot_express_falls_back_to_the_bond_list_a
 
 
 @pytest.mark.slow
-def test_benchmark_writes_every_figure_beside_its_target(tmp_path):
-    # tiny sizes: the table, the targets and the README come out of one run (the numbers mean nothing here)
+def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
+    # tiny sizes: the table, the targets and the README come out of one run (the numbers mean nothing here);
+    # the equal-accuracy runs are stand-ins (their fresh processes are `bench.t1_run`, tested by the bench itself)
     import pandas as pd
     from studies import bench
-    assert bench.main(["--sizes", "400", "--repeats", "1", "--big", "0", "--no-t1", "--no-accuracy",
+    fake = lambda scene_file, method, spacing, element="quad2", extra=(): (0.034 + spacing / 100, 10 * spacing, 10)
+    monkeypatch.setattr(bench, "_fresh_t1_run", fake)
+    assert bench.main(["--sizes", "400", "--repeats", "1", "--big", "0", "--no-t1", "--quick",
                        "--triad-size", "100000", "--out", str(tmp_path)]) == 0
     df = pd.read_csv(tmp_path / "table.csv")
     assert set(df["kernel"]) == {"structured", "bond_list"} and set(df["threads"]) == {1, 2}
@@ -132,6 +135,11 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path):
     el = df[(df["material"] == "elastic") & (df["threads"] == 1)].set_index("kernel")["bytes_per_bond"]
     assert el["structured"] < 16 < el["bond_list"]
     targets = pd.read_csv(tmp_path / "targets.csv")
-    assert {"measured", "target", "met"} <= set(targets.columns) and len(targets) == 8
+    assert {"measured", "target", "met"} <= set(targets.columns) and len(targets) == 9
+    assert targets["measure"].str.startswith("T1 at equal accuracy").sum() == 1
+    ratio = pd.read_csv(tmp_path / "equal_accuracy_ratio.csv")
+    assert set(ratio["pm_variant"]) == {"as printed", "corrected", "either"}
     readme = (tmp_path / "README.md").read_text()
     assert "Measured against target" in readme and f"{el['structured']:.1f}" in readme
+    assert "T1 at equal accuracy" in readme and "model form" in readme
+    assert not list(tmp_path.glob(".*"))                # no temporary file left behind
