@@ -4,7 +4,7 @@ Every physics choice of the interaction (beta, weight function, boundary treatme
 symmetry planes) is resolved here into arrays, once.
 
 A bond b joins particle i to particle j, or to the mirror image of j across symmetry planes;
-the image's dofs are s * U[j] with s = (sx, sy, sr) (x-plane: (-1, 1, -1); y-plane: (1, -1, -1)).
+the image's dofs are s * U[j] with s = (sx, sy, sr) (x-plane: (-1, 1, -1); y-plane: (1, -1, -1); int8).
 Forces act on i scaled by ki = c_i w and on j scaled by kj = c_j w, with c = 2d/n0 (eq. 3, 4);
 for image bonds kj = 0 (the image's own half model holds the mirrored bond).
 
@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import perturb
 from .crossing import segment_cuts
@@ -80,9 +79,28 @@ def images(scene: Scene, p: Particles) -> list[tuple[np.ndarray, np.ndarray, tup
     return out
 
 
-def _pairs(tree_a: cKDTree, tree_b: cKDTree, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    m = tree_a.sparse_distance_matrix(tree_b, radius, output_type="ndarray")
-    return m["i"].astype(np.int64), m["j"].astype(np.int64)
+def _candidates(D: float, radius: float) -> np.ndarray:
+    """Lattice offsets (excluding 0) of length at most the radius, with a margin: every site a particle's
+    neighbour within the radius can occupy (all particles and mirror images lie on the lattice)."""
+    n = int(np.ceil(radius / D)) + 1
+    di, dj = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
+    off = np.column_stack([di.ravel(), dj.ravel()])
+    return off[np.any(off != 0, axis=1) & (np.hypot(off[:, 0], off[:, 1]) * D <= radius * (1.0 + 1e-6))]
+
+
+def _pairs(ij_a: np.ndarray, ij_b: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (a, b) with ij_b[b] = ij_a[a] + o for an o of `offsets` (the sites of ij_b distinct)."""
+    keys = _site_keys(ij_b)
+    order = np.argsort(keys)
+    sk = keys[order]
+    ia, jb = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for o in offsets:
+        q = _site_keys(ij_a + o)
+        pos = np.minimum(np.searchsorted(sk, q), len(sk) - 1)
+        hit = np.flatnonzero(sk[pos] == q) if len(sk) else np.zeros(0, np.int64)
+        ia.append(hit)
+        jb.append(order[pos[hit]])
+    return np.concatenate(ia), np.concatenate(jb)
 
 
 def _stencil(D: float, radius: float, weight, cr: float, ar: float) -> tuple[np.ndarray, np.ndarray]:
@@ -98,11 +116,14 @@ def _stencil(D: float, radius: float, weight, cr: float, ar: float) -> tuple[np.
 
 
 def _site_keys(ij: np.ndarray) -> np.ndarray:
-    return (ij[:, 0].astype(np.int64) + (1 << 30)) * (1 << 31) + (ij[:, 1].astype(np.int64) + (1 << 30))
+    """One integer per lattice site, ascending in the particles' order (rows, then columns)."""
+    return (ij[:, 1].astype(np.int64) + (1 << 30)) * (1 << 31) + (ij[:, 0].astype(np.int64) + (1 << 30))
 
 
 def build_bonds(scene: Scene, p: Particles) -> Bonds:
-    """Pairs within Ar (PM) or in contact (DEM), weights by eq. 1, n0 by eq. 4 and the treatment."""
+    """Pairs within Ar (PM) or in contact (DEM), weights by eq. 1, n0 by eq. 4 and the treatment. The pairs
+    are found on the lattice (`_pairs` over the candidate offsets), then kept where the distance of the
+    positions is within the radius, as a k-d tree would find them (tests/test_bonds.py)."""
     sol = scene.solver
     D = p.spacing
     cr = D                                            # Cr = r_i + r_j for equal particles
@@ -110,20 +131,18 @@ def build_bonds(scene: Scene, p: Particles) -> Bonds:
     weight = WEIGHTS[sol.weight]
     ar = cr if dem else influence_radius(sol.beta, cr, sol.radius_factor)
     radius = ar * (1.0 + 1e-9)
-    tree = cKDTree(p.x)
-    ia, ja = _pairs(tree, tree, radius)
-    keep = ia < ja
-    parts = [(ia[keep], ja[keep], p.x, (1.0, 1.0, 1.0), False)]
+    cand = _candidates(D, radius)
+    ahead = (cand[:, 1] > 0) | ((cand[:, 1] == 0) & (cand[:, 0] > 0))     # j > i: rows ascend, then columns
+    parts = [(*_pairs(p.ij, p.ij, cand[ahead]), p.x, (1.0, 1.0, 1.0), False)]
     image_sets = images(scene, p)
-    for xi, _, s in image_sets:
-        ib, jb = _pairs(tree, cKDTree(xi), radius)
-        parts.append((ib, jb, xi, s, True))
+    for xi, iji, s in image_sets:
+        parts.append((*_pairs(p.ij, iji, cand), xi, s, True))
     cols = {k: [] for k in ("i", "j", "ex", "ey", "r0", "sx", "sy", "sr", "w", "image")}
     for i, j, xj, s, is_image in parts:
         d = xj[j] - p.x[i]
         r = np.hypot(d[:, 0], d[:, 1])
         w = np.ones_like(r) if dem else weight(r, cr, ar)
-        k = w > 0
+        k = (r <= radius) & (w > 0)
         i, j, d, r, w = i[k], j[k], d[k], r[k], w[k]
         cols["i"].append(i)
         cols["j"].append(j)
@@ -131,17 +150,21 @@ def build_bonds(scene: Scene, p: Particles) -> Bonds:
         cols["ey"].append(d[:, 1] / r)
         cols["r0"].append(r)
         for name, v in zip(("sx", "sy", "sr"), s):
-            cols[name].append(np.full(len(i), v))
+            cols[name].append(np.full(len(i), v, np.int8))
         cols["w"].append(w)
         cols["image"].append(np.full(len(i), is_image))
-    a = {k: np.concatenate(v) for k, v in cols.items()}
+    a = {}
+    for k in list(cols):                              # a column at a time: the peak memory holds one copy
+        a[k] = np.concatenate(cols.pop(k))
     order = np.lexsort((a["j"], a["i"]))
-    a = {k: v[order] for k, v in a.items()}
-    a["i"] = a["i"].astype(np.int32)
-    a["j"] = a["j"].astype(np.int32)
+    for k in a:
+        a[k] = a[k][order].astype(np.int32) if k in ("i", "j") else a[k][order]
+    del order
     cut = notch_cuts(scene, p, a)
     lost = _weight_sums(a, cut, p.n)
-    a = {k: v[~cut] for k, v in a.items()}
+    if cut.any():
+        for k in a:
+            a[k] = a[k][~cut]
 
     off, w_off = _stencil(D, radius, (lambda r, c, A: np.ones_like(r)) if dem else weight, cr, ar)
     n0_interior = float(w_off.sum())

@@ -86,27 +86,27 @@ def structure(model) -> tuple[Grid | None, list[GridGroup] | None, str]:
     site = (p.ij[:, 1] - j0) * nx + (p.ij[:, 0] - i0)
     if not np.array_equal(site, np.arange(n)):
         return None, None, "the particles are not in row order"
-    real = ~b.image
-    d = p.ij[b.j[real]] - p.ij[b.i[real]]
-    shift = d[:, 1].astype(np.int64) * nx + d[:, 0]
+    real = np.flatnonzero(~b.image)
+    shift = b.j[real].astype(np.int64) - b.i[real]          # site = particle index (checked above)
     if np.any(shift <= 0):
         return None, None, "a real bond does not run from its lower to its higher site"
     half, first = np.unique(shift, return_index=True)
-    offs = d[first]
+    offs = p.ij[b.j[real[first]]] - p.ij[b.i[real[first]]]
     if len(np.unique(offs, axis=0)) != len(offs) or np.any(np.abs(offs[:, 0]) >= nx):
         return None, None, "the stencil is wider than the lattice"
     offsets = np.concatenate([offs, -offs])
     h = np.hypot(offsets[:, 0], offsets[:, 1])
     D = p.spacing
-    w_half = b.w[real][first]
+    w_half = b.w[real[first]]
     grid = Grid(nx, ny, offsets, offsets[:, 1].astype(np.int64) * nx + offsets[:, 0], offsets[:, 0] / h,
                 offsets[:, 1] / h, h * D, np.concatenate([w_half, w_half]), np.ascontiguousarray(b.c))
     o_real = np.searchsorted(half, shift)
-    bad = _mismatch(grid, b, np.flatnonzero(real), o_real)
+    bad = _mismatch(grid, b, real, o_real)
     if bad:
         return None, None, bad
-    o_of_bond = np.full(b.n, -1, np.int64)
+    o_of_bond = np.full(b.n, -1, np.int32)
     o_of_bond[real] = o_real
+    del real, shift, o_real                     # the per-bond temporaries, before the groups' layouts
     groups = []
     for g in model.groups:
         gg = _group(grid, g, b, o_of_bond)
@@ -116,14 +116,18 @@ def structure(model) -> tuple[Grid | None, list[GridGroup] | None, str]:
     return grid, groups, ""
 
 
-def _mismatch(grid: Grid, b, ids: np.ndarray, o: np.ndarray) -> str:
-    """'' if the layout gives every real bond its k, r0 and e to TOL, else what differs."""
+def _mismatch(grid: Grid, b, ids: np.ndarray, o: np.ndarray, chunk: int = 1 << 20) -> str:
+    """'' if the layout gives every real bond its k, r0 and e to TOL, else what differs (in chunks of bonds,
+    so that the temporaries stay small beside a large model)."""
     c = grid.c
-    for name, table, layout in (("ki", b.ki[ids], c[b.i[ids]] * grid.w[o]), ("kj", b.kj[ids], c[b.j[ids]] * grid.w[o]),
-                                ("r0", b.r0[ids], grid.r0[o]), ("ex", b.ex[ids], grid.ex[o]),
-                                ("ey", b.ey[ids], grid.ey[o])):
-        if not np.allclose(table, layout, rtol=TOL, atol=TOL * np.abs(table).max(initial=0.0)):
-            return f"bond {name} differs from the lattice offset's (a weight or length not fixed per offset)"
+    scale = {name: TOL * np.abs(getattr(b, name)[ids]).max(initial=0.0) for name in ("ki", "kj", "r0", "ex", "ey")}
+    for lo in range(0, len(ids), chunk):
+        q, oq = ids[lo:lo + chunk], o[lo:lo + chunk]
+        for name, table, layout in (("ki", b.ki[q], c[b.i[q]] * grid.w[oq]), ("kj", b.kj[q], c[b.j[q]] * grid.w[oq]),
+                                    ("r0", b.r0[q], grid.r0[oq]), ("ex", b.ex[q], grid.ex[oq]),
+                                    ("ey", b.ey[q], grid.ey[oq])):
+            if not np.allclose(table, layout, rtol=TOL, atol=scale[name]):
+                return f"bond {name} differs from the lattice offset's (a weight or length not fixed per offset)"
     return ""
 
 
@@ -136,9 +140,9 @@ def _group(grid: Grid, g, b, o_of_bond: np.ndarray):
     bond = np.full((2 * H, S), -1, np.int32)
     is_image = b.image[g.index]
     local = np.flatnonzero(~is_image)
-    o = o_of_bond[g.index[local]]
-    i, j = g.arrays["i"][local].astype(np.int64), g.arrays["j"][local].astype(np.int64)
-    row = g.arrays["pid"][local].astype(np.int64) + 1
+    o = o_of_bond[g.index[local]].astype(np.int64)
+    i, j = g.arrays["i"][local], g.arrays["j"][local]
+    row = (g.arrays["pid"][local] + 1).astype(np.uint8)      # at most MAX_ROWS rows
     seen = np.zeros(2 * H * S, bool)
     for oo, site in ((o, i), (o + H, j)):
         flat = oo * S + site
@@ -147,10 +151,10 @@ def _group(grid: Grid, g, b, o_of_bond: np.ndarray):
         bond.reshape(-1)[flat] = local
     if np.count_nonzero(seen) != 2 * len(local):
         return "two bonds of one group on the same lattice slot"
-    rows = np.concatenate([i, j, g.arrays["i"][is_image].astype(np.int64)])
+    ends = [(int(a.min()), int(a.max())) for a in (i, j, g.arrays["i"][is_image]) if len(a)]
     nx = grid.nx
-    lo = int(rows.min() // nx) * nx if len(rows) else 0
-    hi = min(S, (int(rows.max() // nx) + 1) * nx) if len(rows) else 0
+    lo = min(e[0] for e in ends) // nx * nx if ends else 0
+    hi = min(S, (max(e[1] for e in ends) // nx + 1) * nx) if ends else 0
     buf = np.zeros((0, 0, 3))
     return GridGroup(code, bond, np.flatnonzero(is_image).astype(np.uint64), lo, hi, buf)
 

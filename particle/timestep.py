@@ -28,19 +28,20 @@ def lanczos_upper(matvec, n: int, steps: int | None = None, seed: int = 0) -> fl
     steps = LANCZOS_STEPS if steps is None else steps
     q = np.random.default_rng(seed).standard_normal(n)
     q /= np.linalg.norm(q)
-    q_prev = np.zeros(n)
+    q_prev, tmp = np.zeros(n), np.empty(n)        # in place: three vectors beside the operator's own
     alpha, beta = [], []
     b = 0.0
     for _ in range(min(steps, n)):
-        w = matvec(q) - b * q_prev
+        w = matvec(q)
+        w -= np.multiply(b, q_prev, out=tmp)
         a = float(q @ w)
-        w -= a * q
+        w -= np.multiply(a, q, out=tmp)
         alpha.append(a)
         b = float(np.linalg.norm(w))
         beta.append(b)
         if b == 0.0:
             break
-        q_prev, q = q, w / b
+        q_prev, q = q, np.divide(w, b, out=q_prev)
     theta, s = eigh_tridiagonal(np.array(alpha), np.array(beta[:-1]), select="i",
                                 select_range=(len(alpha) - 1, len(alpha) - 1))
     return float(theta[0] + abs(beta[-1] * s[-1, 0]))
@@ -56,11 +57,15 @@ def omega_max(model: Model, tol: float = 1e-8) -> float:
     free[model.fixed] = False
     scale = np.where(free, sq / np.repeat(c, 3), 0.0)
 
-    def matvec(x):
-        U = (sq * np.where(free, np.ravel(x), 0.0)).reshape(n, 3)
-        F = np.zeros((n, 3))
+    U, F, minus = np.zeros((n, 3)), np.zeros((n, 3)), -scale
+
+    def matvec(x):                              # -scale * F(sq * x on the free dofs): a new array
+        U.fill(0.0)
+        np.copyto(U.reshape(-1), np.ravel(x), where=free)
+        U.reshape(-1)[:] *= sq
+        F.fill(0.0)
         model.internal_forces(U, F, groups, corotational=False)
-        return -scale * F.ravel()
+        return minus * F.reshape(-1)
 
     if 3 * n > LANCZOS_DOFS:
         return float(np.sqrt(lanczos_upper(matvec, 3 * n)))

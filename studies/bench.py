@@ -300,20 +300,23 @@ def t1_timing(repeats: int = 7) -> dict:
 
 
 def million_steps(n_particles: int = 1_000_000, steps: int = 100) -> dict:
-    """Set up an elastic block of n particles and run `steps` full time steps in this (fresh) process."""
+    """Set up an elastic block of n particles and run `steps` full time steps in this (fresh) process. The
+    set-up is all a run does before its first step: the model (`model_s`) and its stable time step
+    (`time_step_s`: Lanczos on the force kernel, `timestep.omega_max`)."""
     from particle.integrate import Stepper
     t0 = time.perf_counter()
     model = build_model(parse_scene(block(n_particles, "elastic")))
-    setup = time.perf_counter() - t0
+    t1 = time.perf_counter()
     dt, _ = stable_dt(model)
     stepper = Stepper(model, dt)
+    t2 = time.perf_counter()
     y = model.particles.x[:, 1]
     stepper.V[:, 1] = 1e-2 * (y - y.mean()) / np.ptp(y)        # a stretching block: every spring works
-    t0 = time.perf_counter()
     stepper.steps(steps)
-    run = time.perf_counter() - t0
-    return {"particles": model.particles.n, "bonds": model.bonds.n, "setup_s": setup, "steps": steps,
-            "run_s": run, "peak_rss_mb": peak_memory_mb(), "kernel": model.kernel}
+    run = time.perf_counter() - t2
+    return {"particles": model.particles.n, "bonds": model.bonds.n, "setup_s": t2 - t0, "model_s": t1 - t0,
+            "time_step_s": t2 - t1, "steps": steps, "run_s": run, "peak_rss_mb": peak_memory_mb(),
+            "kernel": model.kernel}
 
 
 TARGETS = {      # the issue's table: (measure, target, comparison)
@@ -323,7 +326,7 @@ TARGETS = {      # the issue's table: (measure, target, comparison)
     "two_threads": ("two threads against one, elastic, >= 1e5 particles [x]", 1.3, ">="),
     "t1_warm": ("T1 800 particles, 40 ms, every output file, warm process [s]", 0.15, "<="),
     "t1_fresh": ("T1 in a fresh process, numba cache warm [s]", 1.0, "<="),
-    "big_setup": ("large scene set-up [s]", 30.0, "<="),
+    "big_setup": ("large scene set-up, its stable time step included [s]", 30.0, "<="),
     "big_memory": ("large scene peak resident memory [MB]", 6000.0, "<="),
     "equal_accuracy": ("T1 at equal accuracy: FEM / PM wall time, smallest over the tolerances the PM reaches [x]",
                        SPEEDUP_TARGET, ">="),
@@ -371,8 +374,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default=None, help="comma-separated particle counts of the kernel rows "
                     "(default 1e3, 1e4, 1e5 and, without --quick, 1e6)")
     ap.add_argument("--repeats", type=int, default=None, help="timed calls per kernel row (default 41; 11 at 1e6)")
-    ap.add_argument("--big", type=int, default=1_000_000, help="particles of the large-scene run in a fresh process "
-                    "(the issue's target is for 1e7; 0 = skip)")
+    ap.add_argument("--big", type=int, default=None, help="particles of the large-scene run in a fresh process "
+                    "(default 1e7, the target's size; 1e6 with --quick; 0 = skip)")
     ap.add_argument("--no-accuracy", action="store_true", help="skip T1 at equal accuracy against the FEM")
     ap.add_argument("--no-t1", action="store_true", help="skip the T1 timings")
     ap.add_argument("--triad-size", type=int, default=20_000_000, help="elements of each STREAM triad array")
@@ -418,11 +421,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  T1 800 particles with outputs: {t1['total_s']:.3f} s ({t1['kernel']}), fresh process "
               f"{t1['process_warm_cache_s']:.2f} s", file=sys.stderr)
     big = None
+    if args.big is None:
+        args.big = 1_000_000 if args.quick else 10_000_000
     if args.big:
         r = subprocess.run([sys.executable, "-m", "studies.bench", "--million", str(args.big)], capture_output=True,
                            text=True, cwd=ROOT, check=True)
         big = json.loads(r.stdout.strip().splitlines()[-1])
-        print(f"  {big['particles']} particles, {big['steps']} steps: set-up {big['setup_s']:.1f} s, run "
+        print(f"  {big['particles']} particles, {big['steps']} steps: set-up {big['setup_s']:.1f} s (model "
+              f"{big['model_s']:.1f} s, time step {big['time_step_s']:.1f} s), run "
               f"{big['run_s']:.1f} s, peak {big['peak_rss_mb']:.0f} MB", file=sys.stderr)
     eq = refs = ratio = None
     if not args.no_accuracy:
@@ -503,7 +509,8 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float,
                  f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one."]
     if big is not None:
         text += ["", f"A {big['particles']}-particle elastic block ({big['bonds']} bonds, {big['kernel']} kernel) in a "
-                 f"fresh process: set-up {big['setup_s']:.1f} s, {big['steps']} steps in {big['run_s']:.2f} s, "
+                 f"fresh process: set-up {big['setup_s']:.1f} s (the model {big['model_s']:.1f} s, its stable time "
+                 f"step {big['time_step_s']:.1f} s), {big['steps']} steps in {big['run_s']:.2f} s, "
                  f"peak resident memory {big['peak_rss_mb']:.0f} MB."]
     if ratio is not None:
         text += ["", "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
