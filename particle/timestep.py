@@ -64,7 +64,7 @@ def omega_max(model: Model, tol: float = 1e-8) -> float:
         np.copyto(U.reshape(-1), np.ravel(x), where=free)
         U.reshape(-1)[:] *= sq
         F.fill(0.0)
-        model.internal_forces(U, F, groups, corotational=False)
+        model.internal_forces(U, F, groups, corotational=False, store=False)
         return minus * F.reshape(-1)
 
     if 3 * n > LANCZOS_DOFS:

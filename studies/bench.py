@@ -152,7 +152,7 @@ def bytes_moved(df: pd.DataFrame) -> pd.Series:
 PM_VARIANTS = {"as printed": (), "corrected": ("solver.shear_factor=2",)}   # corrected: lattice shear modulus = G
 TOLERANCES = {"elastic": (3.0, 1.5, 1.0, 0.5, 0.2), "J2": (3.0, 1.5, 1.0, 0.5)}     # % of the reference peak
 T1_SCENES = {"elastic": "steel_beam_elastic.toml", "J2": "steel_beam_plastic.toml"}
-REFERENCE_GRIDS = (0.04, 0.02)      # FEM quad2 h [m], coarse to fine: the finest is the reference
+REFERENCE_GRIDS = {True: (0.04, 0.02), False: (0.04, 0.02, 0.01)}   # quick / full: FEM quad2 h [m], coarse to fine
 SPEEDUP_TARGET = 5.0                # the particle method at least this much faster at every tolerance it reaches
 
 
@@ -183,16 +183,17 @@ def _fresh_t1_run(*args) -> tuple[float, float, int]:
 
 def equal_accuracy_cases(quick: bool) -> list[tuple[str, float, str, str]]:
     """(method, spacing [m], FEM element or "-", PM variant or "-") of the candidate runs; the reference grids
-    (FEM quad2 at REFERENCE_GRIDS) run apart, the coarser of them is a candidate too."""
+    (FEM quad2 at REFERENCE_GRIDS) run apart, the coarser of them are candidates too."""
     pm = (0.04, 0.02) + (() if quick else (0.01, 0.005))
     fem = [("quad1", 0.04)] + ([] if quick else [("quad1", 0.02), ("quad1", 0.01)])
     return ([("pm", s, "-", v) for v in PM_VARIANTS for s in pm] + [("fem", s, e, "-") for e, s in fem]
-            + [("fem", s, "quad2", "-") for s in REFERENCE_GRIDS[:-1]])
+            + [("fem", s, "quad2", "-") for s in REFERENCE_GRIDS[quick][:-1]])
 
 
 def t1_equal_accuracy(quick: bool, run=None) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """T1 elastic and J2, each run in a fresh process: first peak of the load point against the converged
-    FEM (quad2 on REFERENCE_GRIDS, the finest the reference, its uncertainty by `gci.verdict`), wall
+    FEM (quad2 on REFERENCE_GRIDS, the finest the reference, its uncertainty by `gci.verdict`: the GCI
+    on three grids in the asymptotic range, else 3 x their spread), wall
     time, and per tolerance the cheapest run of each method within it. The elastic runs also carry their
     difference from the Timoshenko series (model form of the beam theory, not the judge).
     Returns (runs, references, ratios)."""
@@ -204,16 +205,17 @@ def t1_equal_accuracy(quick: bool, run=None) -> tuple[pd.DataFrame, pd.DataFrame
     rows, refs = [], []
     for kind, scene_file in T1_SCENES.items():
         grid = {}
-        for h in REFERENCE_GRIDS:
+        for h in REFERENCE_GRIDS[quick]:
             grid[h] = run(scene_file, "fem", h, "quad2")
             print(f"  T1 {kind} reference FEM quad2 h = {1e3 * h:.0f} mm: peak {1e3 * grid[h][0]:.4f} mm, "
                   f"{grid[h][1]:.2f} s", file=sys.stderr)
         v = verdict([*grid], [p for p, _, _ in grid.values()])
-        ref = grid[REFERENCE_GRIDS[-1]][0]
-        refs.append({"case": kind, "reference": f"FEM quad2 h = {1e3 * REFERENCE_GRIDS[-1]:.0f} mm",
+        finest = REFERENCE_GRIDS[quick][-1]
+        ref = grid[finest][0]
+        refs.append({"case": kind, "reference": f"FEM quad2 h = {1e3 * finest:.0f} mm",
                      "peak_mm": 1e3 * ref, "uncertainty_pct": v["uncertainty [%]"],
                      "uncertainty_rule": v["uncertainty rule"], "grids_mm": " / ".join(f"{1e3 * h:.0f}" for h in grid),
-                     "wall_s": grid[REFERENCE_GRIDS[-1]][1],
+                     "wall_s": grid[finest][1],
                      "series_peak_mm": 1e3 * series if kind == "elastic" else np.nan,
                      "reference_minus_series_pct": 100 * (ref / series - 1) if kind == "elastic" else np.nan})
         for method, spacing, element, variant in equal_accuracy_cases(quick):
@@ -524,6 +526,16 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float,
                            f"differs from the beam theory by {r['reference_minus_series_pct']:+.3f} % (model form)"
                            if np.isfinite(r["series_peak_mm"]) else ""))
         either = ratio[ratio["pm_variant"] == "either"]
+        pm_reached = either[either["judged"] & either["reached_by"].isin(("both", "PM only"))]
+        short = pm_reached[pm_reached["fem_over_pm"] < SPEEDUP_TARGET]
+        one = either[either["reached_by"].isin(("PM only", "FEM only"))]
+        text += ["", f"**Verdict: the particle method is at least {SPEEDUP_TARGET:g}x faster than the FEM at every judged "
+                 f"tolerance it reaches: {'no' if len(short) else 'yes'}.**"
+                 + ("".join(f" {r['case']} {r['tolerance_pct']:g} %: {r['fem_over_pm']:.2f}x;" for _, r in short.iterrows())
+                    if len(short) else "")
+                 + (" Reached by one method only: " + "; ".join(f"{r['case']} {r['tolerance_pct']:g} % ({r['reached_by']})"
+                                                               for _, r in one.iterrows()) + "." if len(one) else
+                    " Every tolerance is reached by both methods or by neither.")]
         text += ["", f"Cheapest run of each method within each tolerance, the particle method printed or corrected, any "
                  f"D (equal_accuracy_ratio.csv; target FEM / PM >= {SPEEDUP_TARGET:g} at every tolerance the PM "
                  f"reaches; `judged` only above 3 x the reference's uncertainty):", "",

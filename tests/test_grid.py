@@ -141,5 +141,5 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
     assert set(ratio["pm_variant"]) == {"as printed", "corrected", "either"}
     readme = (tmp_path / "README.md").read_text()
     assert "Measured against target" in readme and f"{el['structured']:.1f}" in readme
-    assert "T1 at equal accuracy" in readme and "model form" in readme
+    assert "T1 at equal accuracy" in readme and "model form" in readme and "**Verdict:" in readme
     assert not list(tmp_path.glob(".*"))                # no temporary file left behind
