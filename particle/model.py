@@ -207,9 +207,10 @@ class Model:
         return out
 
     def elastic_copy_groups(self) -> list[BondGroup]:
-        """The same bonds with elastic springs of the initial moduli (for the stable time step)."""
+        """The same bonds with elastic springs of the initial moduli, for force calls that store no stresses
+        (the stable time step): the stress arrays are the groups' own, not copies (320 MB at 1e7 particles)."""
         return [replace(g, law=LAWS["elastic"], par=np.ascontiguousarray(g.par[:, :2]), st=np.zeros((g.n, 0)),
-                        sn=np.zeros(g.n), tau=np.zeros(g.n), cross=np.zeros_like(g.cross)) for g in self.groups]
+                        cross=np.zeros_like(g.cross)) for g in self.groups]
 
 
 def _idle_step_args(F: np.ndarray, dt: float) -> tuple:

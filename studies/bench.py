@@ -395,6 +395,8 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else ["?"] * 3
+    git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
+    code = git.stdout.strip() or "unknown"
     print(f"load average before the run: {' '.join(load)}", file=sys.stderr)
     bw, bw2 = stream_triad(1, args.triad_size), stream_triad(2, args.triad_size)
     print(f"STREAM triad: {bw:.2f} GB/s (1 thread), {bw2:.2f} GB/s (2 threads)", file=sys.stderr)
@@ -440,9 +442,11 @@ def main(argv: list[str] | None = None) -> int:
             _write_table(frame, out / name)
     targets = targets_table(df, t1, big, ratio)
     _write_table(targets, out / "targets")
-    atomic_write_text(out / "runs.json", json.dumps({"load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
+    atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": list(argv if argv is not None else sys.argv[1:]),
+                                                     "load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
                                                      "large": big}, indent=2) + "\n")
-    _readme(df, targets, eq, refs, ratio, bw, bw2, t1, big, load, out / "README.md")
+    _readme(df, targets, eq, refs, ratio, bw, bw2, t1, big, load, out / "README.md",
+            f"python -m studies.bench {' '.join(argv if argv is not None else sys.argv[1:])}".strip(), code)
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -478,11 +482,12 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
 
 
 def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float, bw2: float, t1: dict | None,
-            big: dict | None, load: list[str], path: Path) -> None:
+            big: dict | None, load: list[str], path: Path, command: str = "python -m studies.bench",
+            code: str = "unknown") -> None:
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
     text = [
         "# Performance", "",
-        f"Load average when the run started: {' '.join(load)} (the numbers mean something only on a quiet "
+        f"Run as `{command}` on code {code}. Load average when the run started: {' '.join(load)} (the numbers mean something only on a quiet "
         f"machine). STREAM triad in the same run: {bw:.2f} GB/s on one thread, {bw2:.2f} GB/s on two "
         f"({bw2 / bw:.2f}x).", "",
         "## Measured against target (targets.csv)", "",
@@ -531,8 +536,8 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float,
         one = either[either["reached_by"].isin(("PM only", "FEM only"))]
         text += ["", f"**Verdict: the particle method is at least {SPEEDUP_TARGET:g}x faster than the FEM at every judged "
                  f"tolerance it reaches: {'no' if len(short) else 'yes'}.**"
-                 + ("".join(f" {r['case']} {r['tolerance_pct']:g} %: {r['fem_over_pm']:.2f}x;" for _, r in short.iterrows())
-                    if len(short) else "")
+                 + (" Short of it: " + "; ".join(f"{r['case']} {r['tolerance_pct']:g} % ({r['fem_over_pm']:.2f}x)"
+                                                 for _, r in short.iterrows()) + "." if len(short) else "")
                  + (" Reached by one method only: " + "; ".join(f"{r['case']} {r['tolerance_pct']:g} % ({r['reached_by']})"
                                                                for _, r in one.iterrows()) + "." if len(one) else
                     " Every tolerance is reached by both methods or by neither.")]
