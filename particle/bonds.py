@@ -79,13 +79,29 @@ def images(scene: Scene, p: Particles) -> list[tuple[np.ndarray, np.ndarray, tup
     return out
 
 
-def _candidates(D: float, radius: float) -> np.ndarray:
-    """Lattice offsets (excluding 0) of length at most the radius, with a margin: every site a particle's
-    neighbour within the radius can occupy (all particles and mirror images lie on the lattice)."""
+def _lattice_offsets(D: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The lattice offsets (excluding 0) of the square of half-width ceil(radius / D) + 1 sites, and their
+    lengths [m]."""
     n = int(np.ceil(radius / D)) + 1
     di, dj = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
     off = np.column_stack([di.ravel(), dj.ravel()])
-    return off[np.any(off != 0, axis=1) & (np.hypot(off[:, 0], off[:, 1]) * D <= radius * (1.0 + 1e-6))]
+    off = off[np.any(off != 0, axis=1)]
+    return off, np.hypot(off[:, 0], off[:, 1]) * D
+
+
+def _candidates(D: float, radius: float) -> np.ndarray:
+    """Lattice offsets (excluding 0) of length at most the radius, with a margin: every site a particle's
+    neighbour within the radius can occupy (all particles and mirror images lie on the lattice)."""
+    off, r = _lattice_offsets(D, radius)
+    return off[r <= radius * (1.0 + 1e-6)]
+
+
+def _find(sorted_keys: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The position of each of `keys` in `sorted_keys` (ascending), -1 where it is absent."""
+    if not len(sorted_keys):
+        return np.full(len(keys), -1, np.int64)
+    pos = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
+    return np.where(sorted_keys[pos] == keys, pos, -1)
 
 
 def _pairs(ij_a: np.ndarray, ij_b: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -95,9 +111,8 @@ def _pairs(ij_a: np.ndarray, ij_b: np.ndarray, offsets: np.ndarray) -> tuple[np.
     sk = keys[order]
     ia, jb = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     for o in offsets:
-        q = _site_keys(ij_a + o)
-        pos = np.minimum(np.searchsorted(sk, q), len(sk) - 1)
-        hit = np.flatnonzero(sk[pos] == q) if len(sk) else np.zeros(0, np.int64)
+        pos = _find(sk, _site_keys(ij_a + o))
+        hit = np.flatnonzero(pos >= 0)
         ia.append(hit)
         jb.append(order[pos[hit]])
     return np.concatenate(ia), np.concatenate(jb)
@@ -105,11 +120,7 @@ def _pairs(ij_a: np.ndarray, ij_b: np.ndarray, offsets: np.ndarray) -> tuple[np.
 
 def _stencil(D: float, radius: float, weight, cr: float, ar: float) -> tuple[np.ndarray, np.ndarray]:
     """Lattice offsets (excluding 0) with non-zero weight, and their weights."""
-    n = int(np.ceil(radius / D)) + 1
-    di, dj = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
-    off = np.column_stack([di.ravel(), dj.ravel()])
-    off = off[np.any(off != 0, axis=1)]
-    r = np.hypot(off[:, 0], off[:, 1]) * D
+    off, r = _lattice_offsets(D, radius)
     w = weight(r, cr, ar)
     keep = (r <= radius) & (w > 0)
     return off[keep], w[keep]
@@ -226,8 +237,5 @@ def _ghost_weight(p: Particles, image_sets, off: np.ndarray, w_off: np.ndarray) 
     occupied = np.sort(occupied)           # repeats are harmless to the search below
     ghost = np.zeros(p.n)
     for (di, dj), w in zip(off, w_off):
-        keys = _site_keys(p.ij + np.array([di, dj]))
-        pos = np.searchsorted(occupied, keys)
-        found = (pos < len(occupied)) & (occupied[np.minimum(pos, len(occupied) - 1)] == keys)
-        ghost += np.where(found, 0.0, w)
+        ghost += np.where(_find(occupied, _site_keys(p.ij + np.array([di, dj]))) >= 0, 0.0, w)
     return ghost

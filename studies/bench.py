@@ -556,7 +556,8 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float,
                         f"peak {r['peak_mm']:.4f} mm ({r['error_pct']:+.3f} %"
                         + (f"; {r['series_error_pct']:+.3f} % against the series" if np.isfinite(r["series_error_pct"])
                            else "") + f"), {r['wall_s']:.2f} s, {r['steps']} steps")
-    text += ["", "Tables: targets, table (kernel), equal_accuracy, equal_accuracy_reference, equal_accuracy_ratio, as .csv and .md; runs.json; figure throughput.png.",
+    text += ["", "Tables: targets, table (kernel), equal_accuracy, equal_accuracy_reference, equal_accuracy_ratio, "
+             "as .csv and .md; runs.json; figure throughput.png.",
              "Regenerate: `python -m studies.bench` (`--quick`, `--sizes`, `--big`, `--no-accuracy`, `--no-t1`)."]
     atomic_write_text(path, "\n".join(text) + "\n")
 

@@ -55,6 +55,5 @@ def test_the_lattice_search_finds_the_pairs_of_a_kd_tree(seed):
     assert len(found) == b.n                    # no pair twice
     assert found == tree_pairs(scene, p)
     # the geometry of each bond is that of the positions (not of the offsets)
-    xj = np.where(b.image[:, None], np.nan, p.x[b.j])
     real = ~b.image
-    assert np.array_equal(b.r0[real], np.hypot(*(xj[real] - p.x[b.i[real]]).T))
+    assert np.array_equal(b.r0[real], np.hypot(*(p.x[b.j[real]] - p.x[b.i[real]]).T))
