@@ -56,12 +56,13 @@ class Grid:
 @dataclass
 class GridGroup:
     """One bond group on the grid: per slot (2H, sites) its code (uint8: 0 none, else 1 + parameter
-    row) and group bond index (int32, -1 none); the image bonds as positions in the group; the row
-    range [lo, hi) of sites holding its bonds; `buf` (H, sites, 3) the bond forces of the two-pass
-    form of the kernel."""
+    row) and group bond index (int32, -1 none); the image bonds as positions in the group and their
+    own list arrays; the row range [lo, hi) of sites holding its bonds; `buf` (H, sites, 3) the bond
+    forces of the two-pass form of the kernel."""
     code: np.ndarray
     bond: np.ndarray
     images: np.ndarray
+    image_bonds: dict         # the image bonds' own list arrays (`model.BondGroup.subset`)
     lo: int
     hi: int
     buf: np.ndarray
@@ -141,8 +142,8 @@ def _group(grid: Grid, g, b, o_of_bond: np.ndarray):
     is_image = b.image[g.index]
     local = np.flatnonzero(~is_image)
     o = o_of_bond[g.index[local]].astype(np.int64)
-    i, j = g.arrays["i"][local], g.arrays["j"][local]
-    row = (g.arrays["pid"][local] + 1).astype(np.uint8)      # at most MAX_ROWS rows
+    i, j = b.i[g.index[local]], b.j[g.index[local]]
+    row = (g.pid[local] + 1).astype(np.uint8)      # at most MAX_ROWS rows
     seen = np.zeros(2 * H * S, bool)
     for oo, site in ((o, i), (o + H, j)):
         flat = oo * S + site
@@ -151,12 +152,14 @@ def _group(grid: Grid, g, b, o_of_bond: np.ndarray):
         bond.reshape(-1)[flat] = local
     if np.count_nonzero(seen) != 2 * len(local):
         return "two bonds of one group on the same lattice slot"
-    ends = [(int(a.min()), int(a.max())) for a in (i, j, g.arrays["i"][is_image]) if len(a)]
+    images = np.flatnonzero(is_image)
+    image_bonds = g.subset(images)
+    ends = [(int(a.min()), int(a.max())) for a in (i, j, image_bonds["i"]) if len(a)]
     nx = grid.nx
     lo = min(e[0] for e in ends) // nx * nx if ends else 0
     hi = min(S, (max(e[1] for e in ends) // nx + 1) * nx) if ends else 0
     buf = np.zeros((0, 0, 3))
-    return GridGroup(code, bond, np.flatnonzero(is_image).astype(np.uint64), lo, hi, buf)
+    return GridGroup(code, bond, images.astype(np.uint64), image_bonds, lo, hi, buf)
 
 
 def model_bytes_per_bond(grid: Grid, gg: GridGroup, n_bonds: int, n_state: int) -> float:
@@ -165,4 +168,5 @@ def model_bytes_per_bond(grid: Grid, gg: GridGroup, n_bonds: int, n_state: int) 
     list entries, and the per-offset constants."""
     slots = gg.code.nbytes + (gg.bond.nbytes if n_state else 0)
     per_offset = sum(a.nbytes for a in (grid.shift, grid.ex, grid.ey, grid.r0, grid.w))
-    return (slots + grid.c.nbytes + per_offset + 8 * len(gg.images)) / max(n_bonds, 1)
+    images = gg.images.nbytes + sum(a.nbytes for a in gg.image_bonds.values())
+    return (slots + grid.c.nbytes + per_offset + images) / max(n_bonds, 1)

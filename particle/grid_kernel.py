@@ -15,7 +15,8 @@ half offsets (each bond once, at its lower site) in the same pass. The others (l
 corotational) evaluate each bond once (half offsets), storing its force in `buf`, then gather F
 from `buf` in a second pass. Both passes run over blocks of sites, in parallel
 when threaded, and sum every F entry in the same order whatever the thread count. Image bonds run
-after as a bond list (acting on their real particle only).
+after as a bond list of their own (acting on their real particle only; `images` maps each to its
+position in the group, for its state and stresses).
 """
 from __future__ import annotations
 
@@ -247,25 +248,25 @@ def _grid_forces(name, corot, threaded, keep, half, U, F, dt, lo, hi, shift, gex
                     F[k0 + a, 2] += acc[2, a]
         e_stored = 0.0
         e_dissipated = 0.0
-        for q in range(images.shape[0]):        # image bonds: the bond list (kj = 0: on i only)
-            b = images[q]
-            i, j = bi[b], bj[b]
-            eps, gam, nx, ny, arm = _bond_strain(corot_, U, i, j, sx[b], sy[b], sr[b], ex[b], ey[b], r0[b])
-            s_n, s_t = law_stress(law, b, pid[b], eps, gam, par, st, dt)
-            e_s, e_d = law_energy(law, b, pid[b], eps, gam, s_n, s_t, par, st)
-            fx, fy, m = _bond_force(half, A, r0[b], nx, ny, arm, s_n, s_t)
+        for q in range(images.shape[0]):        # image bonds: their own list q (kj = 0: on i only)
+            b = images[q]                       # the bond's position in the group (state, stresses)
+            i, j = bi[q], bj[q]
+            eps, gam, nx, ny, arm = _bond_strain(corot_, U, i, j, sx[q], sy[q], sr[q], ex[q], ey[q], r0[q])
+            s_n, s_t = law_stress(law, b, pid[q], eps, gam, par, st, dt)
+            e_s, e_d = law_energy(law, b, pid[q], eps, gam, s_n, s_t, par, st)
+            fx, fy, m = _bond_force(half, A, r0[q], nx, ny, arm, s_n, s_t)
             if keep:
                 sn[b] = s_n
                 tau[b] = s_t
-            vol = 0.5 * A * r0[b] * (ki[b] + kj[b])
+            vol = 0.5 * A * r0[q] * (ki[q] + kj[q])
             e_stored += e_s * vol
             e_dissipated += e_d * vol
-            F[i, 0] += ki[b] * fx
-            F[i, 1] += ki[b] * fy
-            F[i, 2] += ki[b] * m
-            F[j, 0] -= kj[b] * sx[b] * fx
-            F[j, 1] -= kj[b] * sy[b] * fy
-            F[j, 2] += kj[b] * sr[b] * m
+            F[i, 0] += ki[q] * fx
+            F[i, 1] += ki[q] * fy
+            F[i, 2] += ki[q] * m
+            F[j, 0] -= kj[q] * sx[q] * fx
+            F[j, 1] -= kj[q] * sy[q] * fy
+            F[j, 2] += kj[q] * sr[q] * m
         es[nblk] = e_stored
         ed[nblk] = e_dissipated
         return es.sum(), ed.sum()
@@ -279,7 +280,7 @@ overload(grid_forces_threaded, prefer_literal=True, jit_options={"parallel": Tru
 @functools.lru_cache(maxsize=None)
 def _grid_kernel(law: str, corotational: bool, parallel: bool, arm_factor: float):
     """run(n, n0, <step arguments of kernels._bond_kernel>, rsteps, rec, rsrc, ridx, store, lo, hi, shift, gex,
-    gey, gr0, gw, c, code, bond, images, buf, <group bond arrays>, A, par, st, sn, tau) -> (steps done,
+    gey, gr0, gw, c, code, bond, images, buf, <the image bonds' list arrays>, A, par, st, sn, tau) -> (steps done,
     external work, kinetic, strain, dissipated, scale, bad), the contract of `kernels._bond_kernel`
     (n = 0: one force call added into F; records and the run-time `store` flag alike), the forces
     by `grid_forces`."""

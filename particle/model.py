@@ -26,25 +26,47 @@ PARALLEL_MIN_BONDS = 4_000      # below this a group's kernel runs serially (sta
 
 @dataclass
 class BondGroup:
-    """Bonds sharing one spring law, in the order of `kernels.chunk_layout`: their arrays, parameters,
-    state, last stresses, and the chunk bounds of the threaded kernel."""
+    """Bonds sharing one spring law, in the order of `kernels.chunk_layout`: their positions in the
+    model's bond table, parameter rows, state, last stresses, and the chunk bounds of the threaded
+    kernel. The bond-list kernel's per-bond arrays (`arrays`, 55 B a bond) are taken from the table when
+    first needed; the structured kernel never needs them (`release`)."""
     law: Law
     index: np.ndarray                 # positions of these bonds in the model's Bonds table
-    arrays: dict[str, np.ndarray]     # per bond, BOND_FIELDS; "pid" = the bond's row of `par`
+    pid: np.ndarray                   # (bonds,) uint32: the bond's row of `par`
     par: np.ndarray                   # (distinct parameter rows, law's columns)
     st: np.ndarray
     sn: np.ndarray                    # stresses of the last force call that stored them (a recorded step)
     tau: np.ndarray
     chunks: tuple[np.ndarray, np.ndarray, np.ndarray]     # starts, mids, coff
     cross: np.ndarray                 # (cross bonds, 3) j-forces of the cross bonds (threaded kernel)
+    table: Bonds                      # the model's bond table
+    cache: dict | None = None         # the built `arrays`, None until needed
 
     @property
     def n(self) -> int:
         return len(self.index)
 
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Per bond, BOND_FIELDS in the kernels' dtypes ("pid" = the bond's row of `par`)."""
+        if self.cache is None:
+            self.cache = self.subset(np.arange(self.n))
+        return self.cache
+
+    def subset(self, pos: np.ndarray) -> dict[str, np.ndarray]:
+        """BOND_FIELDS of the bonds at positions `pos` of the group, in the kernels' dtypes."""
+        out = {k: np.ascontiguousarray(v, KERNEL_DTYPES.get(k)) for k, v in self.table.take(self.index[pos]).items()}
+        out["pid"] = self.pid[pos]
+        return out
+
+    def release(self) -> None:
+        """Free the bond-list arrays (rebuilt from the table if the bond-list kernel runs again)."""
+        self.cache = None
+        self.__dict__.pop("_args", None)
+
     def bond_par(self) -> np.ndarray:
         """The parameters of every bond (bonds, columns)."""
-        return self.par[self.arrays["pid"]]
+        return self.par[self.pid]
 
     def args(self) -> tuple:
         """The kernel arguments after (U, F): chunk bounds, scatter buffer, bond arrays (built once)."""
@@ -122,6 +144,11 @@ class Model:
             grid, groups, reason = structure(self)
         self.kernel = "bond_list" if reason else "structured"
         self.kernel_reason, self.grid, self.grid_groups = reason, grid, groups
+        for g in self.groups:
+            if reason:
+                g.args()                    # built once here, shared by the elastic copies
+            else:
+                g.release()
         self.choices["kernel"] = self.kernel
         self.choices["kernel_fallback_reason"] = reason or None
 
@@ -138,7 +165,8 @@ class Model:
         if self.kernel == "structured":
             run = grid_kernel.grid_kernel(g.law.code, corotational, self.threaded(g))
             two = grid_kernel.two_pass(g.law.code, corotational)
-            return run, (bool(store), *self.grid_groups[k].args(self.grid, two), *g.args()[4:])
+            gg = self.grid_groups[k]
+            return run, (bool(store), *gg.args(self.grid, two), *(gg.image_bonds[f] for f in BOND_FIELDS))
         return kernels.bond_kernel(g.law.code, corotational, self.threaded(g)), (bool(store), *g.args())
 
     def compiled_kernels(self) -> frozenset[tuple]:
@@ -285,17 +313,15 @@ def _groups(scene: Scene, p: Particles, b: Bonds) -> list[BondGroup]:
         table = np.zeros((len(mats) ** 2, width))
         for code, par in items:
             table[code, :len(par)] = par
-        arrays = {k: np.ascontiguousarray(v, KERNEL_DTYPES.get(k)) for k, v in b.take(idx).items()}
         par = table[pair_code[idx]]
         par[:, 1] *= perturb.factor("shear_modulus")         # test hook, identity by default
         _weaken(scene, p, b, idx, par, STRENGTH_COLUMNS[name])
         if name in SOFTENING_COLUMN:
             _crack_band(mats, mi[idx], mj[idx], b.r0[idx], par, SOFTENING_COLUMN[name], b.band_width)
         rows, pid = _distinct_rows(par)
-        arrays["pid"] = pid
-        groups.append(BondGroup(law, idx, arrays, np.ascontiguousarray(rows),
+        groups.append(BondGroup(law, idx, pid, np.ascontiguousarray(rows),
                                 np.zeros((len(idx), law.n_state)), np.zeros(len(idx)), np.zeros(len(idx)),
-                                (starts, mids, coff), np.zeros((int((starts[1:] - mids).sum()), 3))))
+                                (starts, mids, coff), np.zeros((int((starts[1:] - mids).sum()), 3)), b))
     return groups
 
 

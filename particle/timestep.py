@@ -18,6 +18,7 @@ from .scene import SceneError
 
 LANCZOS_DOFS = 50_000       # every shipped scene and study run stays below (ARPACK, 1e-8)
 DENSE_DOFS = 120           # at most this many dofs: a dense eigenvalue solve
+CHUNK = 1 << 16            # entries of the Lanczos run's scratch vector
 LANCZOS_STEPS = 200        # over-estimate of omega_max below 2e-4 on lattices of 3e3 to 1.3e4 particles
 
 
@@ -28,14 +29,14 @@ def lanczos_upper(matvec, n: int, steps: int | None = None, seed: int = 0) -> fl
     steps = LANCZOS_STEPS if steps is None else steps
     q = np.random.default_rng(seed).standard_normal(n)
     q /= np.linalg.norm(q)
-    q_prev, tmp = np.zeros(n), np.empty(n)        # in place: three vectors beside the operator's own
+    q_prev, tmp = np.zeros(n), np.empty(min(n, CHUNK))  # in place: two vectors beside the operator's own
     alpha, beta = [], []
     b = 0.0
     for _ in range(min(steps, n)):
-        w = matvec(q)
-        w -= np.multiply(b, q_prev, out=tmp)
+        w = matvec(q)                              # the operator's buffer: consumed before the next call
+        _subtract_scaled(w, b, q_prev, tmp)
         a = float(q @ w)
-        w -= np.multiply(a, q, out=tmp)
+        _subtract_scaled(w, a, q, tmp)
         alpha.append(a)
         b = float(np.linalg.norm(w))
         beta.append(b)
@@ -47,30 +48,36 @@ def lanczos_upper(matvec, n: int, steps: int | None = None, seed: int = 0) -> fl
     return float(theta[0] + abs(beta[-1] * s[-1, 0]))
 
 
+def _subtract_scaled(w: np.ndarray, a: float, x: np.ndarray, tmp: np.ndarray) -> None:
+    """w -= a x in place, through a scratch of CHUNK entries (the same roundings as w - a * x)."""
+    for lo in range(0, len(w), len(tmp)):
+        part = x[lo:lo + len(tmp)]
+        w[lo:lo + len(part)] -= np.multiply(a, part, out=tmp[:len(part)])
+
+
 def omega_max(model: Model, tol: float = 1e-8) -> float:
     groups = model.elastic_copy_groups()
     n = model.particles.n
-    c = model.bonds.c
-    d = (np.repeat(c, 3) / model.particles.inertia.ravel())
-    sq = np.sqrt(d)
-    free = np.ones(3 * n, bool)
-    free[model.fixed] = False
-    scale = np.where(free, sq / np.repeat(c, 3), 0.0)
+    c3 = np.repeat(model.bonds.c, 3)
+    sq = np.sqrt(c3 / model.particles.inertia.ravel())
+    minus = np.divide(sq, c3, out=c3)
+    minus[model.fixed] = 0.0
+    np.negative(minus, out=minus)             # -sq / c on the free dofs, -0 on the held ones
 
-    U, F, minus = np.zeros((n, 3)), np.zeros((n, 3)), -scale
+    U, F = np.zeros((n, 3)), np.zeros((n, 3))
+    Uf, Ff = U.reshape(-1), F.reshape(-1)
 
-    def matvec(x):                              # -scale * F(sq * x on the free dofs): a new array
-        U.fill(0.0)
-        np.copyto(U.reshape(-1), np.ravel(x), where=free)
-        U.reshape(-1)[:] *= sq
+    def matvec(x):                            # -sq / c * F(sq * x on the free dofs), in F's buffer
+        np.multiply(np.ravel(x), sq, out=Uf)
+        Uf[model.fixed] = 0.0
         F.fill(0.0)
         model.internal_forces(U, F, groups, corotational=False, store=False)
-        return minus * F.reshape(-1)
+        return np.multiply(minus, Ff, out=Ff)
 
     if 3 * n > LANCZOS_DOFS:
         return float(np.sqrt(lanczos_upper(matvec, 3 * n)))
     if 3 * n <= DENSE_DOFS:                   # ARPACK needs ncv > 1 and a non-zero operator
-        K = np.column_stack([matvec(e) for e in np.eye(3 * n)])
+        K = np.column_stack([matvec(e).copy() for e in np.eye(3 * n)])
         return float(np.sqrt(max(np.linalg.eigvalsh(0.5 * (K + K.T))[-1], 0.0)))
     op = LinearOperator((3 * n, 3 * n), matvec=matvec, dtype=float)
     v0 = np.random.default_rng(0).standard_normal(3 * n)

@@ -321,6 +321,25 @@ def million_steps(n_particles: int = 1_000_000, steps: int = 100) -> dict:
             "kernel": model.kernel}
 
 
+def recorded_sweep(reports: Path = ROOT / "reports") -> dict:
+    """The run times the studies' own tables record (`wall time [s]` columns under `reports/`, the
+    benchmark's excepted): an estimate of the full `python -m studies run all` sweep, not a timing of
+    it. Each table's runs were timed by the study's last run, on the code of that day; a run that two
+    studies share is counted in each (the sweep runs it once), the reference meshes without a row are
+    not counted. `two_jobs_min` = sum / 2 (2 cores, perfect balance)."""
+    tables, runs, total = [], 0, 0.0
+    for f in sorted(reports.glob("*/*.csv")):
+        if f.parent.name == "performance":
+            continue
+        cols = pd.read_csv(f, nrows=0).columns
+        if "wall time [s]" in cols:
+            w = pd.read_csv(f, usecols=["wall time [s]"])["wall time [s]"]
+            tables.append(f"{f.parent.name}/{f.name}")
+            runs += int(w.notna().sum())
+            total += float(w.sum())
+    return {"tables": tables, "runs": runs, "sum_s": total, "two_jobs_min": total / 2 / 60}
+
+
 TARGETS = {      # the issue's table: (measure, target, comparison)
     "elastic_rate": ("elastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 2.5e8, ">="),
     "plastic_rate": ("elasto-plastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 1e8, ">="),
@@ -332,10 +351,13 @@ TARGETS = {      # the issue's table: (measure, target, comparison)
     "big_memory": ("large scene peak resident memory [MB]", 6000.0, "<="),
     "equal_accuracy": ("T1 at equal accuracy: FEM / PM wall time, smallest over the tolerances the PM reaches [x]",
                        SPEEDUP_TARGET, ">="),
+    "sweep": ("full studies run all on 2 cores [min]: the run times the studies' tables record / 2 (an estimate, "
+              "not timed here)", 10.0, "<="),
 }
 
 
-def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd.DataFrame | None = None) -> pd.DataFrame:
+def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd.DataFrame | None = None,
+                  sweep: dict | None = None) -> pd.DataFrame:
     """Measured against target, per kernel layout where the measure depends on it."""
     rows = []
     big_rows = df["particles"] >= LARGE
@@ -367,6 +389,8 @@ def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd
         add("big_memory", big["peak_rss_mb"], big["kernel"], str(big["particles"]))
     if ratio is not None:
         add("equal_accuracy", equal_accuracy_speedup(ratio), "-", "T1")
+    if sweep is not None and sweep["runs"]:
+        add("sweep", sweep["two_jobs_min"], "-", f"{sweep['runs']} runs")
     return pd.DataFrame(rows)
 
 
@@ -382,6 +406,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-t1", action="store_true", help="skip the T1 timings")
     ap.add_argument("--triad-size", type=int, default=20_000_000, help="elements of each STREAM triad array")
     ap.add_argument("--out", default=str(ROOT / "reports" / "performance"))
+    ap.add_argument("--reports", default=str(ROOT / "reports"), help="the studies' reports whose recorded run "
+                    "times estimate the full sweep")
     ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
     ap.add_argument("--t1-run", default=None, help=argparse.SUPPRESS)          # one fresh-process T1 run (JSON args)
     args = ap.parse_args(argv)
@@ -440,13 +466,14 @@ def main(argv: list[str] | None = None) -> int:
         for name, frame in (("equal_accuracy", eq), ("equal_accuracy_reference", refs),
                             ("equal_accuracy_ratio", ratio)):
             _write_table(frame, out / name)
-    targets = targets_table(df, t1, big, ratio)
+    sweep = recorded_sweep(Path(args.reports))
+    targets = targets_table(df, t1, big, ratio, sweep)
     _write_table(targets, out / "targets")
     atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": list(argv if argv is not None else sys.argv[1:]),
                                                      "load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
-                                                     "large": big}, indent=2) + "\n")
+                                                     "large": big, "recorded_sweep": sweep}, indent=2) + "\n")
     _readme(df, targets, eq, refs, ratio, bw, bw2, t1, big, load, out / "README.md",
-            f"python -m studies.bench {' '.join(argv if argv is not None else sys.argv[1:])}".strip(), code)
+            f"python -m studies.bench {' '.join(argv if argv is not None else sys.argv[1:])}".strip(), code, sweep)
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -483,7 +510,7 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
 
 def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float, bw2: float, t1: dict | None,
             big: dict | None, load: list[str], path: Path, command: str = "python -m studies.bench",
-            code: str = "unknown") -> None:
+            code: str = "unknown", sweep: dict | None = None) -> None:
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
     text = [
         "# Performance", "",
@@ -519,6 +546,13 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float,
                  f"fresh process: set-up {big['setup_s']:.1f} s (the model {big['model_s']:.1f} s, its stable time "
                  f"step {big['time_step_s']:.1f} s), {big['steps']} steps in {big['run_s']:.2f} s, "
                  f"peak resident memory {big['peak_rss_mb']:.0f} MB."]
+    if sweep is not None and sweep["runs"]:
+        text += ["", f"The full `python -m studies run all` sweep is not timed here (it takes hours). The studies' own "
+                 f"tables record {sweep['runs']} runs of {sweep['sum_s'] / 3600:.2f} h in all "
+                 f"({len(sweep['tables'])} tables, each timed by its study's last run on the code of that day): "
+                 f"{sweep['two_jobs_min']:.0f} min on 2 cores at perfect balance. A run that two studies share is "
+                 "counted in each, so this may overstate the sweep, by at most 2x if every run were shared; the "
+                 "FEM reference meshes without a table row are not counted."]
     if ratio is not None:
         text += ["", "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
                  "Every run in a fresh process after a warm-up run; wall time around the whole simulate call, the "

@@ -127,16 +127,22 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
     from studies import bench
     fake = lambda scene_file, method, spacing, element="quad2", extra=(): (0.034 + spacing / 100, 10 * spacing, 10)
     monkeypatch.setattr(bench, "_fresh_t1_run", fake)
+    reports = tmp_path / "reports"
+    for study, walls in (("beta", "30,90"), ("performance", "999,999")):       # the benchmark's own rows excepted
+        (reports / study).mkdir(parents=True)
+        (reports / study / "table.csv").write_text(f"N,wall time [s]\n1,{walls.split(',')[0]}\n2,{walls.split(',')[1]}\n")
     assert bench.main(["--sizes", "400", "--repeats", "1", "--big", "0", "--no-t1", "--quick",
-                       "--triad-size", "100000", "--out", str(tmp_path)]) == 0
+                       "--triad-size", "100000", "--out", str(tmp_path), "--reports", str(reports)]) == 0
     df = pd.read_csv(tmp_path / "table.csv")
     assert set(df["kernel"]) == {"structured", "bond_list"} and set(df["threads"]) == {1, 2}
     assert (df["bandwidth_fraction"] > 0).all() and (df["bytes_moved_per_bond"] > df["bytes_per_bond"]).all()
     el = df[(df["material"] == "elastic") & (df["threads"] == 1)].set_index("kernel")["bytes_per_bond"]
     assert el["structured"] < 16 < el["bond_list"]
     targets = pd.read_csv(tmp_path / "targets.csv")
-    assert {"measured", "target", "met"} <= set(targets.columns) and len(targets) == 9
+    assert {"measured", "target", "met"} <= set(targets.columns) and len(targets) == 10
     assert targets["measure"].str.startswith("T1 at equal accuracy").sum() == 1
+    sweep = targets[targets["measure"].str.startswith("full studies run all")]
+    assert sweep["measured"].tolist() == [1.0] and sweep["particles"].tolist() == ["2 runs"]    # (30 + 90) s / 2
     ratio = pd.read_csv(tmp_path / "equal_accuracy_ratio.csv")
     assert set(ratio["pm_variant"]) == {"as printed", "corrected", "either"}
     readme = (tmp_path / "README.md").read_text()
