@@ -33,12 +33,16 @@ def atomic_write_bytes(path: str | Path, data: bytes, sync: bool = True) -> None
     never a part. `sync` also flushes it to disk first (survives a power cut, not only a kill)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        if sync:
-            fh.flush()
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            if sync:
+                fh.flush()
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:                     # an error or an interrupt: no temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def atomic_write_text(path: str | Path, text: str, sync: bool = True) -> None:

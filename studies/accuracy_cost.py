@@ -26,8 +26,6 @@ TITLE = "Accuracy against cost: error versus wall time and peak memory"
 INDEX = 90                      # position in the reports index
 ISOLATED = True
 MARKERS = {"PM": "o", "PM corrected": "D", "DEM": "s", "FEM": "^"}
-TOLERANCES = {"": (3.0, 1.5, 1.0, 0.5, 0.2), "_j2": (3.0, 1.5, 1.0, 0.5)}     # % (elastic, J2)
-SPEEDUP_TARGET = 5.0        # the particle method should be at least this much faster at equal accuracy
 
 
 def _sweep(quick: bool, scene: str) -> list[Case]:
@@ -105,39 +103,6 @@ def _table(res: list[CaseResult], elastic: bool, ref_case: Case) -> pd.DataFrame
     return df
 
 
-def equal_accuracy(df: pd.DataFrame, tolerances: tuple[float, ...]) -> pd.DataFrame:
-    """Per tolerance: the cheapest particle-method run (printed or corrected, any D) and the cheapest FEM run
-    (any element and mesh) with error <= tolerance, their times, FEM / PM and which method reaches it."""
-    pm, fem = df[df["method"].isin(("PM", "PM corrected"))], df[df["method"] == "FEM"]
-    rows = []
-    for tol in tolerances:
-        p = pm[pm["error [%]"] <= tol].sort_values("time [s]").head(1)
-        f = fem[fem["error [%]"] <= tol].sort_values("time [s]").head(1)
-        tp = float(p["time [s]"].iloc[0]) if len(p) else float("nan")
-        tf = float(f["time [s]"].iloc[0]) if len(f) else float("nan")
-        reached = {(True, True): "both", (True, False): "PM only", (False, True): "FEM only",
-                   (False, False): "neither"}[(len(p) > 0, len(f) > 0)]
-        rows.append({"tolerance [%]": tol, "PM case": p["case"].iloc[0] if len(p) else "none", "PM time [s]": tp,
-                     "FEM case": f["case"].iloc[0] if len(f) else "none", "FEM time [s]": tf,
-                     "FEM / PM time": tf / tp if reached == "both" else float("nan"), "reached by": reached,
-                     f"PM >= {SPEEDUP_TARGET:g}x faster": {"both": bool(tf / tp >= SPEEDUP_TARGET) if reached == "both"
-                                                           else None, "PM only": True}.get(reached, "-")})
-    return pd.DataFrame(rows)
-
-
-def _equal_sentence(eq: pd.DataFrame) -> str:
-    parts = []
-    for _, r in eq.iterrows():
-        if r["reached by"] == "both":
-            parts.append(f"{fmt(r['tolerance [%]'])} %: FEM / PM = {fmt(r['FEM / PM time'])} ({r['PM case']} "
-                         f"{fmt(r['PM time [s]'])} s, {r['FEM case']} {fmt(r['FEM time [s]'])} s)")
-        else:
-            parts.append(f"{fmt(r['tolerance [%]'])} %: reached by {r['reached by']}")
-    ok = eq[eq["reached by"].isin(("both", "PM only"))][f"PM >= {SPEEDUP_TARGET:g}x faster"]
-    return (f"equal accuracy, {'; '.join(parts)}; PM at least {SPEEDUP_TARGET:g}x faster at "
-            f"{int(sum(bool(v) for v in ok))} of the {len(ok)} tolerances it reaches")
-
-
 def _figure(df: pd.DataFrame, path: Path, title: str) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for ax, cost, front in zip(axes, ("time [s]", "peak memory [MB]"), ("Pareto (time)", "Pareto (memory)")):
@@ -179,13 +144,10 @@ def report(results: Results, out: Path, quick: bool) -> None:
             continue
         df = _table(res, scene == beam.ELASTIC, ref_case)
         write_table(df, out, "table" + tag)
-        eq = equal_accuracy(df, TOLERANCES[tag])
-        write_table(eq, out, "equal_accuracy" + tag)
-        tables.append("equal_accuracy" + tag)
         _figure(df, out / f"fig_accuracy_cost{tag}.png", what)
         tables.append("table" + tag)
         figures.append(f"fig_accuracy_cost{tag}.png")
-        parts.append(_sentence(df, what)[:-1] + "; " + _equal_sentence(eq) + ".")
+        parts.append(_sentence(df, what))
         if scene == beam.PLASTIC:
             notes.append(f"The elasto-plastic reference is FEM {ref_case.meta['element']} h = {fmt(ref_case.meta['h_mm'])} mm.")
     base = min(float(results[c.name].summary["peak_memory_mb"]) for c in cases(quick) if results[c.name] is not None)
@@ -199,6 +161,9 @@ def report(results: Results, out: Path, quick: bool) -> None:
               "PM corrected = `solver.shear_factor = 2` (the lattice's shear modulus equal to the material G); "
               "PM = as printed.",
               f"Peak memory is the max RSS of that process, interpreter and libraries included (smallest: {fmt(base)} MB).",
+              "The particle method against the FEM at equal accuracy (the issue's measure: the first peak to 12 ms, each "
+              "run in a fresh process, judged against the converged FEM with its GCI) is the benchmark's, "
+              "`python -m studies.bench`: reports/performance/README.md.",
               "Load average of the machine when this report was written: {:.1f} (1 min) and {:.1f} (15 min) on {} cores; "
               "above the core count, times are inflated by contention.".format(*os.getloadavg()[::2], os.cpu_count())]
     missing = [c.name for c in cases(quick) if results[c.name] is None]

@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from particle.output import read_history, write_history, write_summary
+from particle.output import atomic_write_text, read_history, write_history, write_summary
 from particle.scene import Scene, apply_overrides, parse_scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -266,7 +266,7 @@ def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor) -
     entry.mkdir(parents=True, exist_ok=True)
     write_history(entry / "history.csv", out["t"], out["columns"], out["units"])
     write_summary(entry / "summary.json", out["summary"])
-    (entry / "case.json").write_text(json.dumps(
+    atomic_write_text(entry / "case.json", json.dumps(
         {"name": case.name, "scene": case.scene, "overrides": list(case.overrides), "isolated": isolated,
          "side_by_side": getattr(executor, "at_once", 1) if isolated else 1, "executor": executor.label},
         indent=2) + "\n")
@@ -352,7 +352,7 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
                 if frames_dir is not None:
                     if frames_dir != frames[i]:           # another study's folder for the same run: a copy
                         shutil.copytree(frames[i], frames_dir, dirs_exist_ok=True)
-                    (frames_dir / "case_key.txt").write_text(key + "\n")
+                    atomic_write_text(frames_dir / "case_key.txt", key + "\n")
                 res = _read_cache(cache / key, case, scene, key, False)
                 results[study][case.name] = res
                 s = res.summary

@@ -16,7 +16,7 @@ import pandas as pd
 
 from . import beam
 from .common import Case, Results, require_scene, runs_root
-from .report import fmt, history_figure, write_readme, write_table
+from .report import fmt, history_figure, save_figure, write_readme, write_table
 
 NAME = "rc_beam"
 TITLE = "RC beam under impact, elastic and elasto-plastic (paper Fig. 29-31)"
@@ -174,8 +174,7 @@ def _stress_strain(r, path: Path) -> None:
         ax.set_title(f"point {p} (Fig. {30 if p == 'A' else 31}b)")
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _cracking_strain(scene) -> float:
@@ -227,6 +226,5 @@ def _crack_pattern(pvd: Path, path: Path, plane: float, crack: float) -> bool:
                  "final strain)")
     ax.set_xlabel("x [m]")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
     return True

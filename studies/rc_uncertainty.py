@@ -20,7 +20,7 @@ import pandas as pd
 
 from . import rc_beam
 from .common import Case, Results, require_scene
-from .report import fmt, save, write_contradictions, write_readme, write_table
+from .report import fmt, save, save_figure, write_contradictions, write_readme, write_table
 
 NAME = "rc_uncertainty"
 TITLE = "RC beam: the paper's unstated inputs propagated (Sobol indices, distributions, comparison)"
@@ -293,5 +293,4 @@ def _sobol_figure(idx: pd.DataFrame, path: Path) -> None:
     fig.legend(*axes[0][0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8)
     fig.suptitle("Sobol indices with 95 % bootstrap intervals (negative estimates drawn as 0)", fontsize=9)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -1,6 +1,10 @@
-"""Report writers: tables (CSV + Markdown), time-history figures, per-study README and the index."""
+"""Report writers: tables (CSV + Markdown), time-history figures, per-study README and the index.
+
+Every file is written atomically (a temporary file beside it, then a rename): an interrupted or
+concurrent run leaves the old file or the new one, never a part that looks complete."""
 from __future__ import annotations
 
+import io
 import json
 import math
 from pathlib import Path
@@ -12,6 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from particle.output import atomic_write_bytes, atomic_write_text  # noqa: E402
 
 REF_STYLES = {"Euler-Bernoulli": dict(color="0.55", ls="--", lw=1.2), "Timoshenko": dict(color="k", ls=":", lw=1.6),
               "FEM": dict(color="k", ls="-.", lw=1.2)}
@@ -51,8 +57,8 @@ def to_markdown(df: pd.DataFrame) -> str:
 def write_table(df: pd.DataFrame, out: Path, name: str = "table") -> None:
     """out/<name>.csv (full precision) and out/<name>.md."""
     out.mkdir(parents=True, exist_ok=True)
-    df.to_csv(out / f"{name}.csv", index=False)
-    (out / f"{name}.md").write_text(to_markdown(df))
+    atomic_write_text(out / f"{name}.csv", df.to_csv(index=False))
+    atomic_write_text(out / f"{name}.md", to_markdown(df))
 
 
 def history_figure(panels: Sequence[tuple[str, Sequence[dict]]], path: Path, ylabel: str = "displacement [mm]",
@@ -92,10 +98,18 @@ def thin(t: np.ndarray, y: np.ndarray, buckets: int = 2000) -> tuple[np.ndarray,
 
 
 def save(fig, path: Path) -> None:
+    """Lay out, write (`save_figure`) and close a figure."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path)
+
+
+def save_figure(fig, path: Path, dpi: int = 120) -> None:
+    """Render the figure in memory in the format of path's suffix, write it atomically, close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
     plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def reference_curves(refs: Iterable) -> list[dict]:
@@ -119,8 +133,8 @@ def write_readme(out: Path, name: str, title: str, finding: str, quick: bool, ta
     if commands:
         lines += ["## Representative runs (ParaView)", "", "Written by the study under `runs/`; the same run by hand:", "",
                   "```bash", *commands, "```", ""]
-    (out / "README.md").write_text("\n".join(lines))
-    (out / "headline.json").write_text(json.dumps(
+    atomic_write_text(out / "README.md", "\n".join(lines))
+    atomic_write_text(out / "headline.json", json.dumps(
         {"name": name, "title": title, "status": "done", "quick": quick, "headline": headline or finding}, indent=2) + "\n")
 
 
@@ -128,14 +142,14 @@ def write_contradictions(out: Path, items: Sequence[tuple[str, str, str]]) -> No
     """out/contradictions.json: the paper's claims this study does not reproduce, as (claim, evidence,
     explanation) with the numbers already in; collected into the index by `write_index`."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "contradictions.json").write_text(json.dumps(
+    atomic_write_text(out / "contradictions.json", json.dumps(
         [{"claim": c, "evidence": e, "explanation": x} for c, e, x in items], indent=2) + "\n")
 
 
 def write_skipped(out: Path, name: str, title: str, reason: str) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    (out / "README.md").write_text(f"# {title}\n\nSkipped: {reason}.\n")
-    (out / "headline.json").write_text(json.dumps(
+    atomic_write_text(out / "README.md", f"# {title}\n\nSkipped: {reason}.\n")
+    atomic_write_text(out / "headline.json", json.dumps(
         {"name": name, "title": title, "status": "skipped", "headline": f"skipped: {reason}"}, indent=2) + "\n")
 
 
@@ -172,4 +186,4 @@ def write_index(root: Path, names: Sequence[str]) -> None:
         lines += [f"## [{h['title']}]({n}/README.md){sweep}", "", h["headline"], ""]
     lines += _contradictions(root, names)
     root.mkdir(parents=True, exist_ok=True)
-    (root / "README.md").write_text("\n".join(lines))
+    atomic_write_text(root / "README.md", "\n".join(lines))

@@ -97,16 +97,3 @@ def test_equal_accuracy_judges_every_run_against_the_finest_fem_and_keeps_the_se
     assert np.isfinite(el["series_error_pct"]).all() and runs.loc[runs["case"] == "J2", "series_error_pct"].isna().all()
     assert abs(refs["reference_minus_series_pct"].iloc[0]) < 1.0
     assert set(ratio.loc[ratio["case"] == "elastic", "tolerance_pct"]) == set(bench.TOLERANCES["elastic"])
-
-
-def test_equal_accuracy_picks_the_cheapest_run_of_each_method_within_each_tolerance():
-    import pandas as pd
-    from studies.accuracy_cost import equal_accuracy
-    df = pd.DataFrame({"method": ["PM", "PM corrected", "DEM", "FEM", "FEM"], "case": ["a", "b", "dem", "c", "d"],
-                       "error [%]": [2.0, 0.4, 0.01, 0.9, 0.1], "time [s]": [0.1, 0.5, 0.01, 0.3, 3.0]})
-    eq = equal_accuracy(df, (3.0, 1.0, 0.5, 0.2, 0.05)).set_index("tolerance [%]")
-    assert list(eq["PM case"]) == ["a", "b", "b", "none", "none"]          # the DEM is not a PM variant
-    assert list(eq["FEM case"]) == ["c", "c", "d", "d", "none"]
-    assert eq.loc[3.0, "FEM / PM time"] == pytest.approx(3.0) and eq.loc[0.5, "FEM / PM time"] == pytest.approx(6.0)
-    assert list(eq["reached by"]) == ["both", "both", "both", "FEM only", "neither"]
-    assert list(eq["PM >= 5x faster"]) == [False, False, True, "-", "-"]
