@@ -120,6 +120,20 @@ def _figure(df: pd.DataFrame, path: Path, title: str) -> None:
     save(fig, path)
 
 
+def _model_form(df: pd.DataFrame) -> str:
+    """The FEM's peak error against the series on its quad2 meshes, coarse to fine: where it settles is the
+    2D continuum's difference from the beam theory (model form), not discretisation error."""
+    q2 = df[df["case"].str.startswith("FEM quad2")].sort_values("dofs")
+    if len(q2) < 2:
+        return ""
+    errs = " / ".join(f"{fmt(v)}" for v in q2["peak err [%]"])
+    return (f"Against the Timoshenko series the FEM's peak error settles at {fmt(q2['peak err [%]'].iloc[-1])} % "
+            f"(quad2, {len(q2)} meshes, coarse to fine: {errs} %): the plane-stress continuum differs from the "
+            "beam theory there. That is model form, not discretisation error, and it is in every 2D model's error "
+            "against the series, so an elastic error below about that size does not measure convergence; the "
+            "benchmark judges against the converged FEM instead.")
+
+
 def _sentence(df: pd.DataFrame, what: str) -> str:
     front = df[df["Pareto (time)"]].sort_values("time [s]")
     within = df[df["error [%]"] < 1.0].sort_values("time [s]")
@@ -148,6 +162,8 @@ def report(results: Results, out: Path, quick: bool) -> None:
         tables.append("table" + tag)
         figures.append(f"fig_accuracy_cost{tag}.png")
         parts.append(_sentence(df, what))
+        if scene == beam.ELASTIC and _model_form(df):
+            notes.append(_model_form(df))
         if scene == beam.PLASTIC:
             notes.append(f"The elasto-plastic reference is FEM {ref_case.meta['element']} h = {fmt(ref_case.meta['h_mm'])} mm.")
     base = min(float(results[c.name].summary["peak_memory_mb"]) for c in cases(quick) if results[c.name] is not None)
