@@ -19,6 +19,7 @@ import pandas as pd
 
 from . import beam
 from .common import SCENES, Case, CaseResult, Results
+from .gci import verdict
 from .report import fmt, save, write_readme, write_table
 
 NAME = "accuracy_cost"
@@ -134,6 +135,19 @@ def _model_form(df: pd.DataFrame) -> str:
             "benchmark judges against the converged FEM instead.")
 
 
+def _fem_uncertainty(res: list[CaseResult]) -> str:
+    """The numerical uncertainty of the finest quad2 FEM's first peak, from the quad2 meshes (`gci.verdict`:
+    the GCI on three grids in the asymptotic range, else 3 x the spread)."""
+    q2 = sorted((r for r in res if r.case.meta["method"] == "FEM" and r.case.meta["element"] == "quad2"),
+                key=lambda r: -r.case.meta["h_mm"])
+    if len(q2) < 2:
+        return ""
+    h = [r.case.meta["h_mm"] for r in q2]
+    v = verdict(h, [beam.measure(*beam.deflection(r)).peak for r in q2])
+    return (f"the first peak of FEM quad2 h = {fmt(h[-1])} mm carries a numerical uncertainty of "
+            f"{fmt(v['uncertainty [%]'])} % ({v['uncertainty rule']}, quad2 h = {' / '.join(fmt(x) for x in h)} mm).")
+
+
 def _sentence(df: pd.DataFrame, what: str) -> str:
     front = df[df["Pareto (time)"]].sort_values("time [s]")
     within = df[df["error [%]"] < 1.0].sort_values("time [s]")
@@ -162,10 +176,11 @@ def report(results: Results, out: Path, quick: bool) -> None:
         tables.append("table" + tag)
         figures.append(f"fig_accuracy_cost{tag}.png")
         parts.append(_sentence(df, what))
-        if scene == beam.ELASTIC and _model_form(df):
-            notes.append(_model_form(df))
         if scene == beam.PLASTIC:
             notes.append(f"The elasto-plastic reference is FEM {ref_case.meta['element']} h = {fmt(ref_case.meta['h_mm'])} mm.")
+        unc = _fem_uncertainty(res)
+        notes += [n for n in (_model_form(df) if scene == beam.ELASTIC else "",
+                              f"{what.split(' (')[0]}: {unc}" if unc else "") if n]
     base = min(float(results[c.name].summary["peak_memory_mb"]) for c in cases(quick) if results[c.name] is not None)
     at_once = max(r.side_by_side for r in results.values() if r is not None)
     how = ("serially (no parallel jobs)" if at_once == 1 else

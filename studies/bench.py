@@ -331,9 +331,9 @@ def recorded_sweep(reports: Path = ROOT / "reports") -> dict:
     for f in sorted(reports.glob("*/*.csv")):
         if f.parent.name == "performance":
             continue
-        cols = pd.read_csv(f, nrows=0).columns
-        if "wall time [s]" in cols:
-            w = pd.read_csv(f, usecols=["wall time [s]"])["wall time [s]"]
+        d = pd.read_csv(f)
+        if "wall time [s]" in d:
+            w = d["wall time [s]"]
             tables.append(f"{f.parent.name}/{f.name}")
             runs += int(w.notna().sum())
             total += float(w.sum())
@@ -469,11 +469,12 @@ def main(argv: list[str] | None = None) -> int:
     sweep = recorded_sweep(Path(args.reports))
     targets = targets_table(df, t1, big, ratio, sweep)
     _write_table(targets, out / "targets")
-    atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": list(argv if argv is not None else sys.argv[1:]),
+    cli = list(argv if argv is not None else sys.argv[1:])
+    atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": cli,
                                                      "load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
                                                      "large": big, "recorded_sweep": sweep}, indent=2) + "\n")
     _readme(df, targets, eq, refs, ratio, bw, bw2, t1, big, load, out / "README.md",
-            f"python -m studies.bench {' '.join(argv if argv is not None else sys.argv[1:])}".strip(), code, sweep)
+            f"python -m studies.bench {' '.join(cli)}".strip(), code, sweep)
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -489,9 +490,7 @@ def _write_table(df: pd.DataFrame, stem: Path) -> None:
 
 
 def _figure(df: pd.DataFrame, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .report import plt, save_figure          # imported here: the fresh-process runs need no matplotlib
     fig, ax = plt.subplots(figsize=(6, 4))
     for (kernel, material, threads), g in df.groupby(["kernel", "material", "threads"]):
         ax.loglog(g["particles"], g["bond_updates_per_s"], "o-" if threads == 1 else "s--",
@@ -502,7 +501,6 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    from .report import save_figure
     save_figure(fig, path)
 
 

@@ -128,9 +128,9 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
     fake = lambda scene_file, method, spacing, element="quad2", extra=(): (0.034 + spacing / 100, 10 * spacing, 10)
     monkeypatch.setattr(bench, "_fresh_t1_run", fake)
     reports = tmp_path / "reports"
-    for study, walls in (("beta", "30,90"), ("performance", "999,999")):       # the benchmark's own rows excepted
+    for study, (a, b) in (("beta", (30, 90)), ("performance", (999, 999))):   # the benchmark's own rows excepted
         (reports / study).mkdir(parents=True)
-        (reports / study / "table.csv").write_text(f"N,wall time [s]\n1,{walls.split(',')[0]}\n2,{walls.split(',')[1]}\n")
+        (reports / study / "table.csv").write_text(f"N,wall time [s]\n1,{a}\n2,{b}\n")
     assert bench.main(["--sizes", "400", "--repeats", "1", "--big", "0", "--no-t1", "--quick",
                        "--triad-size", "100000", "--out", str(tmp_path), "--reports", str(reports)]) == 0
     df = pd.read_csv(tmp_path / "table.csv")
