@@ -133,9 +133,11 @@ def test_a_busy_folder_is_refused_naming_the_holder_and_a_stale_lock_is_taken_ov
 
 @pytest.mark.slow
 def test_two_concurrent_runs_never_share_a_folder(tmp_path):
-    """Two real `particle run`s started together on one folder: one runs, the other is refused."""
+    """Two real `particle run`s started together on one folder: one runs, the other is refused. The run holds
+    the folder about 5 s (0.2 s simulated), far longer than the two processes' start-up may differ on a
+    loaded machine (at 0.02 s it held 0.65 s, and a CI dry run once saw both finish one after the other)."""
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "particle.cli", "run", str(T1), "--out", str(out), "--set", "solver.t_end=0.02",
+    cmd = [sys.executable, "-m", "particle.cli", "run", str(T1), "--out", str(out), "--set", "solver.t_end=0.2",
            "--set", "output.frames_every=200", "--quiet"]
     procs = [subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
              for _ in range(2)]
