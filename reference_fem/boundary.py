@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from particle.ramp import ramp, ramp_integral
-from particle.scene import Body, History, Scene, SceneError, Selection
+from particle.core.ramp import ramp, ramp_integral
+from particle.core.scene import Body, History, Scene, SceneError, Selection
 from .mesh import FemMesh
 
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -91,7 +91,7 @@ def fixed_dofs(fm: FemMesh, scene: Scene) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Motion:
-    """Held DOFs moving at velocity[k] r(t) (particle.ramp, duration `ramp`): u = velocity R(t)."""
+    """Held DOFs moving at velocity[k] r(t) (particle.core.ramp, duration `ramp`): u = velocity R(t)."""
     dofs: np.ndarray
     velocity: np.ndarray
     ramp: float

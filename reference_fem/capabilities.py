@@ -1,4 +1,4 @@
-"""What the FEM reference implements: its capability table (`TABLE`, keyed as `particle.capabilities.KEYS`;
+"""What the FEM reference implements: its capability table (`TABLE`, keyed as `particle.core.capabilities.KEYS`;
 `CAPABILITIES["fem"].markdown()` prints it) and the checks of its conditional rows. The registry's
 check refuses everything else by name before any computation (`SceneError(field, value, "is not
 implemented by the FEM reference (solver fem): ...")`). In short: elastic, elastoplastic (von Mises J2)
@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import math
 
-from particle.capabilities import CONDITIONAL, HONOURED, KEYS, NOT_APPLICABLE, REFUSED, Capabilities
-from particle.scene import Scene, SceneError
+from particle.core.capabilities import CONDITIONAL, HONOURED, KEYS, NOT_APPLICABLE, REFUSED, Capabilities
+from particle.core.scene import Scene, SceneError
 
 MATERIAL_MODELS = ("elastic", "elastoplastic", "concrete")
 CONCRETE_REFUSED = ("cohesion", "friction_angle", "residual_cohesion", "cohesion_fades")   # Mohr-Coulomb shear of the springs

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from particle.scene import Material, SceneError
+from particle.core.scene import Material, SceneError
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,7 @@ def subcells(fm: FemMesh) -> tuple[str, np.ndarray, sp.csr_matrix]:
 
 def frame_data(fm: FemMesh, A: sp.csr_matrix, u: np.ndarray, v: np.ndarray, sigma: np.ndarray,
                ebar: np.ndarray | None, damage: np.ndarray | None = None) -> tuple[dict, dict]:
-    """(point_data, cell_data) for particle.output.FrameWriter.write (one cell block)."""
+    """(point_data, cell_data) for particle.core.output.FrameWriter.write (one cell block)."""
     pad = lambda a: np.column_stack([a.reshape(-1, fm.dim), np.zeros((fm.n_nodes, 3 - fm.dim))])
     point = {"displacement": pad(u), "velocity": pad(v)}
     cell = {f"stress_{n}": [A @ sigma[:, k]] for k, n in enumerate(NAMES[fm.dim])}

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import skfem as fe
 
-from particle.scene import Scene, SceneError
+from particle.core.scene import Scene, SceneError
 
 # name -> (dimension, polynomial order, mesh class, element class, Gauss points per direction)
 ELEMENTS = {

@@ -1,6 +1,6 @@
 """Notches in the FEM mesh: the mesh is split along the cut, so its two faces separate.
 
-A notch from A to B, t = (B - A)/|B - A|, positive side n = (t_y, -t_x) (the side particle.crossing
+A notch from A to B, t = (B - A)/|B - A|, positive side n = (t_y, -t_x) (the side particle.core.crossing
 puts a point on the line on). The nodes on the segment (vertices and the higher-order edge nodes) are
 duplicated, and the elements on the positive side (centroid n.(c - A) > 0) take the copies; an end of
 the segment inside the bodies (the notch tip) keeps its node, an end on the outer boundary is split too,
@@ -14,7 +14,7 @@ import dataclasses
 
 import numpy as np
 
-from particle.scene import Notch, Scene, SceneError
+from particle.core.scene import Notch, Scene, SceneError
 from .mesh import FemMesh
 
 

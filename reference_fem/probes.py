@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from particle.scene import Probe
+from particle.core.scene import Probe
 from .mesh import FemMesh
 
 

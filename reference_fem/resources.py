@@ -1,4 +1,4 @@
-"""Resources of an FEM run, estimated before the mesh is built (refused by `particle.resources.check`).
+"""Resources of an FEM run, estimated before the mesh is built (refused by `particle.core.resources.check`).
 
 - elements: exact, sum over bodies of (nx r)(ny r) (x nz layers in 3D), r = solver.fem_refine.
 - nodes: the Lagrange nodes of each body's tensor mesh, (p nx r + 1)(p ny r + 1) (x (p nz + 1)), p the
@@ -9,7 +9,7 @@
   quadrature-point state sets the set-up peak. Fitted to the peak VmHWM of fresh runs on T1/T2:
   137 / 157 MB at 3200 / 12800 quad1 points, 161 / 235 MB at 7200 / 28800 quad2 points.
 - dt: safety x 2 / omega_max of a patch of at most PATCH x PATCH particle cells of every body
-  (`particle.resources.patch_scene`) meshed alike.
+  (`particle.core.resources.patch_scene`) meshed alike.
 - run time: steps x (quadrature points x the seconds of one stress update + B entries x the seconds of
   one entry of B u and B^T sigma), fitted on the same runs (one thread, CPU time): 5e-7 s per point
   elastic, 1e-6 s J2 or crack band, 6e-9 s per entry.
@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import math
 
-from particle.resources import available_memory_mb, patch_scene
-from particle.scene import Scene, SceneError
+from particle.core.resources import available_memory_mb, patch_scene
+from particle.core.scene import Scene, SceneError
 from .mesh import ELEMENTS
 from .plasticity import NCOMP
+from .solve import build_model
 
 BASE_MB = 130.0
 BYTES_PER_NNZ = 70.0
@@ -47,7 +48,6 @@ def counts(scene: Scene) -> dict:
 
 def estimate(scene: Scene) -> dict:
     """Counts, peak memory [MB], dt [s], steps and run time [s] of the FEM run of a scene, without meshing it."""
-    from .solve import build_model
     c = counts(scene)
     memory = BASE_MB + c["B_entries"] * BYTES_PER_NNZ / 2 ** 20
     dt = scene.solver.dt

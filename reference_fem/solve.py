@@ -7,11 +7,11 @@ dissipated sum w sigma_y d(ebar) (backward Euler) plus the fracture energy of th
 (damage.py), external work by the trapezoidal rule of the applied forces (loads, and on held DOFs the
 support reactions, f_int there) over the displacement increments.
 dt = safety * 2 / omega_max of the constrained lumped system (Lanczos), safety <= 0.9 enforced.
-Moving supports: their held DOFs follow u = v R(t) (particle.ramp); their own mass belongs to the support
+Moving supports: their held DOFs follow u = v R(t) (particle.core.ramp); their own mass belongs to the support
 (not in the kinetic energy). solver.elastic: every material elastic with its initial moduli.
 solver.mass_scaling: every density multiplied by it. What the FEM honours: capabilities.py.
 The loop over steps, records, frames, signals, checkpoints and resume is the shared driver
-(`particle.driver`); `FemStepper` is the FEM's side of its contract.
+(`particle.core.driver`); `FemStepper` is the FEM's side of its contract.
 """
 from __future__ import annotations
 
@@ -25,11 +25,10 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from particle.checkpoint import check_shapes
-from particle.driver import Result, Unstable, drive, finish
-from particle.driver import summary as run_summary
-from particle.scene import Material, Scene, SceneError
-from particle.solvers import Solver
+from particle.core.checkpoint import check_shapes
+from particle.core.driver import Result, Unstable, drive, finish
+from particle.core.driver import summary as run_summary
+from particle.core.scene import Material, Scene, SceneError
 from . import boundary, capabilities, damage, notches, operators
 from .frames import frame_data, subcells
 from .mesh import FemMesh, build_mesh
@@ -209,7 +208,7 @@ def compression_limit(model: Model, sigma: np.ndarray) -> str:
 
 
 class FemStepper:
-    """The FEM's state under the driver's contract (`particle.driver.Stepper`): u_n, v_(n-1/2) (vh),
+    """The FEM's state under the driver's contract (`particle.core.driver.Stepper`): u_n, v_(n-1/2) (vh),
     the last increment du and applied forces f_app (for the trapezoidal external work), the material
     state (every array, dict of arrays and number of `PlasticState`), the energy accumulators and the
     per-step energy series (for the balance error)."""
@@ -344,7 +343,7 @@ def _choices(scene: Scene, model: Model) -> dict:
 
 def _simulate(scene: Scene, out: Path | None = None, progress: bool = True, resume: bool = False,
               threads: int = 1) -> Result:
-    """Run the FEM reference on the shared driver (`particle.driver`): `running` / `interrupted` /
+    """Run the FEM reference on the shared driver (`particle.core.driver`): `running` / `interrupted` /
     `aborted` / `complete` summaries, SIGINT / SIGTERM, checkpoints every `output.checkpoint_every`
     steps and `resume` from the last one, bit for bit."""
     t0 = time.perf_counter()
@@ -393,26 +392,3 @@ def simulate(scene: Scene, progress: bool = True, out_dir: Path | None = None, t
 def run(scene: Scene, out_dir: Path, progress: bool = True) -> dict:
     """Run and write history.csv, summary.json (and frames.pvd + frames/*.vtu); returns the summary."""
     return simulate(scene, progress, out_dir)[3]
-
-
-def info(scene: Scene, build_limit: int = 0) -> dict:
-    """The estimates of `resources.estimate` (made without meshing), then the sizes, dt and steps of the FEM
-    model of a scene, without running it; the mesh is built only up to 20 x `build_limit` dofs."""
-    from particle.resources import warnings
-    from .resources import estimate
-    est = {"scene": scene.title, "method": "fem", **estimate(scene), "warnings": warnings(scene)}
-    if build_limit and est["dofs"] > 20 * build_limit:
-        return {**est, "note": f"the mesh is not built above {20 * build_limit} dofs; the values are estimates"}
-    model = build_model(scene)
-    return est | {"element": scene.solver.fem_element, "nodes": model.fm.n_nodes, "elements": model.fm.n_elements,
-                  "dofs": model.fm.n_dofs, "dt": model.dt, "steps": model.steps, "omega_max": model.omega_max}
-
-
-def preflight(scene: Scene, allow_large: bool = False) -> None:
-    """Refuse a scene whose memory or step estimate (`resources.estimate`) exceeds the machine, before meshing."""
-    from particle.resources import check
-    from .resources import estimate
-    check(estimate(scene), allow_large)
-
-
-SOLVERS = {"fem": Solver(_simulate, info, capabilities.CAPABILITIES["fem"], preflight)}

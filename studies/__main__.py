@@ -16,10 +16,11 @@ from functools import cache
 from pathlib import Path
 from types import ModuleType
 
-from .common import (CacheOnly, Pool, Skipped, make_executor, reports_root, run_cases, run_sweep, warm_kernels,
-                     warn)
-from .report import write_index, write_skipped
-
+from .engine.cases import Skipped, reports_root
+from .engine.executors import CacheOnly, Pool, make_executor
+from .engine.report import write_index, write_skipped
+from .engine.sweep import run_cases, run_sweep
+from .engine.warmup import warm_kernels, warn
 
 
 def study(name: str) -> ModuleType:

@@ -17,10 +17,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from . import beam
-from .common import SCENES, Case, CaseResult, Results
-from .gci import verdict
-from .report import fmt, save, write_readme, write_table
+from .engine import steel_beam as beam
+from .engine.cases import SCENES, Case, CaseResult, Results
+from .engine.gci import verdict
+from .engine.report import fmt, save, write_readme, write_table
 
 NAME = "accuracy_cost"
 TITLE = "Accuracy against cost: error versus wall time and peak memory"

@@ -3,7 +3,7 @@
 Elastic T1 at 200 / 800 (full: also 3200) particles with the boundary treatment on and off, against
 the series; the same with the treatment on and the corrected shear term (`solver.shear_factor = 2`,
 "corrected", next to "as printed"); the lattice's effective moduli per beta and variant
-(particle.effective); the elasto-plastic T2 (once its scene exists) with the treatment on, against the FEM.
+(particle.pm.effective); the elasto-plastic T2 (once its scene exists) with the treatment on, against the FEM.
 """
 from __future__ import annotations
 
@@ -12,12 +12,11 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from particle.effective import lattice_moduli
-from particle.scene import parse_scene
-
-from . import beam, lattice_beam
-from .common import SCENES, Case, Results
-from .report import fmt, history_figure, reference_curves, save, signed, write_readme, write_table
+from particle.core.scene import parse_scene
+from particle.pm.effective import lattice_moduli
+from .engine import steel_beam as beam
+from .engine.cases import SCENES, Case, Results
+from .engine.report import fmt, history_figure, reference_curves, save, signed, write_readme, write_table
 
 NAME = "beta"
 TITLE = "Influence coefficient beta (paper Fig. 15, 16, 18, 19)"
@@ -81,7 +80,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
     if pl:
         finding += " " + _plastic(pl, out, quick, tables, figures)
         notes.append("Residual displacement (T2): the mean over the last full free-vibration period after the last "
-                     "yielding (particle.residual); where yielding goes on to the end of the record (`last yield` "
+                     "yielding (particle.analytic.residual); where yielding goes on to the end of the record (`last yield` "
                      "near the end time), over the last full period after the pulse.")
     else:
         notes.append(f"The elasto-plastic half (Fig. 18, 19) waits for studies/scenes/{beam.PLASTIC}.")
@@ -90,14 +89,14 @@ def report(results: Results, out: Path, quick: bool) -> None:
 
 
 def _moduli(scene) -> pd.DataFrame:
-    """The lattice's E, nu, G per beta and variant (particle.effective), against the material's."""
+    """The lattice's E, nu, G per beta and variant (particle.pm.effective), against the material's."""
     rows = []
     mat = scene.materials[next(iter(scene.bodies.values())).material]
     for sf in beam.VARIANTS:
         for b in BETAS:
             s = parse_scene(Case("", beam.ELASTIC, (f"solver.beta={b}", f"solver.shear_factor={sf:g}")).raw())
             m = lattice_moduli(s, s.materials[mat.name])
-            limit, cont = lattice_beam.references(s)["lattice beam limit"].m, beam.series(s)["Timoshenko"].m
+            limit, cont = beam.lattice_references(s)["lattice beam limit"].m, beam.series(s)["Timoshenko"].m
             rows.append({"variant": beam.variant(sf), "beta": b, "E_eff [GPa]": m.E / 1e9, "nu_eff": m.nu,
                          "G_eff [GPa]": m.G / 1e9, "E_eff / E": m.E / mat.E, "G_eff / G": m.G / mat.G,
                          "model form peak [%]": beam.pct(limit.peak, cont.peak),
@@ -105,9 +104,9 @@ def _moduli(scene) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-MODULI_NOTE = ("Table `effective_moduli`: the lattice's moduli by homogenisation (particle.effective, plane stress along "
+MODULI_NOTE = ("Table `effective_moduli`: the lattice's moduli by homogenisation (particle.pm.effective, plane stress along "
                "the lattice axes) and the model-form error they make, the D -> 0 limit of the lattice-equivalent beam "
-               "(studies.lattice_beam: E_eff, kappa G_eff A) against the continuum Timoshenko beam. At beta = 1 and 2 the "
+               "(particle.analytic.lattice_beam: E_eff, kappa G_eff A) against the continuum Timoshenko beam. At beta = 1 and 2 the "
                "moduli are the closed form; at beta = 4 they are homogenised and the beam keeps EI = E_eff I, an "
                "approximation (the diagonal springs span two rows).")
 
@@ -118,7 +117,7 @@ def _corrected(df_all: pd.DataFrame, moduli: pd.DataFrame, quick: bool) -> str:
     mo = moduli.set_index(["variant", "beta"])
     n = sizes(quick)[-1]
     return (
-        "The lattice's effective moduli (homogenised, particle.effective): as printed nu_eff = "
+        "The lattice's effective moduli (homogenised, particle.pm.effective): as printed nu_eff = "
         + ", ".join(f"{fmt(mo.loc[('as printed', b), 'nu_eff'])} (beta = {b})" for b in BETAS)
         + " and G_eff / G = " + ", ".join(f"{fmt(mo.loc[('as printed', b), 'G_eff / G'])}" for b in BETAS)
         + "; corrected G_eff / G = " + ", ".join(f"{fmt(mo.loc[('corrected', b), 'G_eff / G'])}" for b in BETAS)

@@ -2,7 +2,7 @@
 
 200 -> 800 -> 3200 (-> 12800) particles, beta = 1, treatment on; the printed shear term (G_eff = G/2)
 and the corrected one (`solver.shear_factor = 2`, G_eff = G). For every run, with B(D) the
-lattice-equivalent beam at the run's spacing (studies.lattice_beam: span L - D, lumped I and rotary
+lattice-equivalent beam at the run's spacing (particle.analytic.lattice_beam: span L - D, lumped I and rotary
 inertia, G_eff in closed form), B(0) its D -> 0 limit and C the continuum Timoshenko beam:
 
     total            PM(D) / C - 1
@@ -10,7 +10,7 @@ inertia, G_eff in closed form), B(0) its D -> 0 limit and C the continuum Timosh
     geometry shift   B(D) / B(0) - 1      (span L - D, lumping factor (n^2 - 1)/n^2: O(D), closed form)
     model form       B(0) / C - 1         (the moduli the lattice delivers: closed form, constant)
 
-total = (1 + discretisation)(1 + geometry)(1 + model form) - 1. Observed order and GCI (studies.gci)
+total = (1 + discretisation)(1 + geometry)(1 + model form) - 1. Observed order and GCI (studies.engine.gci)
 of the ratios PM(D)/B(D) and PM(D)/B(0) (both -> 1), only in the asymptotic range: monotone, order in
 [0.5, 6], differences above the measure's resolution (2e-5 relative: about six times the change of the
 period measure of the series between 5 us and 1 us sampling, 3e-6), and four grids whose two triples
@@ -26,13 +26,14 @@ import pandas as pd
 import scipy.sparse as sp
 from scipy.sparse.linalg import eigsh
 
-from particle.model import build_model
-from particle.scene import Scene, parse_scene
-from particle.series import timoshenko_modes
-
-from . import beam, gci as gci_mod, lattice_beam
-from .common import Case, CaseResult, Results
-from .report import fmt, history_figure, reference_curves, save, write_readme, write_table
+from particle.analytic import lattice_beam
+from particle.analytic.series import timoshenko_modes
+from particle.core.scene import Scene, parse_scene
+from particle.pm.model import build_model
+from .engine import gci as gci_mod
+from .engine import steel_beam as beam
+from .engine.cases import Case, CaseResult, Results
+from .engine.report import fmt, history_figure, reference_curves, save, write_readme, write_table
 
 NAME = "convergence"
 TITLE = "Grid convergence, the error split three ways, observed order and GCI (paper Fig. 14)"
@@ -59,7 +60,7 @@ def error_row(res: CaseResult) -> dict:
     """Peak and period of a run and its errors against the continuum and the lattice-equivalent beams [%]."""
     m = beam.measure(*beam.deflection(res))
     cont = beam.series(res.scene)["Timoshenko"].m
-    lb = lattice_beam.measures(res.scene)
+    lb = beam.lattice_measures(res.scene)
     bd, b0 = lb["lattice beam"], lb["lattice beam limit"]
     out = {"variant": res.case.meta["variant"], "N": res.case.meta["N"], "h [mm]": 1e3 * res.scene.spacing,
            "peak [mm]": 1e3 * m.peak, "period [ms]": 1e3 * m.period}
@@ -150,13 +151,13 @@ GEOMETRY_SPACINGS = (0.04, 0.02, 0.01, 0.005, 0.0025, 0.00125)     # closed form
 
 def geometry_table() -> pd.DataFrame:
     """The geometry shift B(D)/B(0) - 1 of the lattice-equivalent beam down to D = 1.25 mm (closed form), and the
-    observed order of each triple (studies.gci; the formal order of the span shift L - D is 1)."""
+    observed order of each triple (studies.engine.gci; the formal order of the span shift L - D is 1)."""
     rows = []
     for sf in SHEAR_FACTORS:
         vals = []
         for D in GEOMETRY_SPACINGS:
             sc = parse_scene(Case("", beam.ELASTIC, (f"bodies.beam.spacing={D}", f"solver.shear_factor={sf:g}")).raw())
-            ref = lattice_beam.references(sc)
+            ref = beam.lattice_references(sc)
             bd, b0 = ref["lattice beam"].m, ref["lattice beam limit"].m
             vals.append((1e3 * D, bd.peak / b0.peak, bd.period / b0.period))
         for k, (h, pk, T) in enumerate(vals):
@@ -183,7 +184,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
 
     printed = [r for r in runs if r.case.meta["variant"] == "as printed"]
     refs = beam.series(printed[0].scene)
-    lb = lattice_beam.references(printed[0].scene)
+    lb = beam.lattice_references(printed[0].scene)
     panels = [("as printed, N = 200, beta = 1 (Fig. 14)",
                [dict(t=t, y=y, label="PM N = 200") for t, y in [beam.deflection(printed[0])]]
                + reference_curves(refs.values())
@@ -233,7 +234,7 @@ def _finding(df: pd.DataFrame, g: pd.DataFrame, fund: pd.DataFrame) -> tuple[str
         "vanishes as D -> 0. `discretisation` compares the particle method with the beam its lattice is at the same D.",
         "The continuum reference is the Timoshenko series of the scene's beam (kappa = 5/6, material G). The lattice-"
         "equivalent beam takes E_eff = E and G_eff = shear_factor G/2 from the closed form of the beta = 1 lattice, not from "
-        "the code under test; `particle.effective` reproduces that closed form by homogenisation (tests/test_effective.py).",
+        "the code under test; `particle.pm.effective` reproduces that closed form by homogenisation (tests/test_effective.py).",
         "The period measure is the spacing of the maxima after the 5 ms pulse (one or two intervals in 40 ms), so it also "
         "sees the higher modes, which the lattice and a Timoshenko beam do not share; a constant period offset against the "
         "lattice beam that does not shrink with D is of that origin, not a discretisation error: the table `fundamental` "

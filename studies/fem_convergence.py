@@ -13,12 +13,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from particle.series import Modes, first_peak, midspan_response, period, timoshenko_modes
-
-from . import beam
-from .common import Case, CaseResult, Results, run_versions
-from .gci import verdict
-from .report import fmt, history_figure, signed, write_readme, write_table
+from particle.analytic.series import Modes, first_peak, midspan_response, period, timoshenko_modes
+from .engine import steel_beam as beam
+from .engine.cases import Case, CaseResult, Results, run_versions
+from .engine.gci import verdict
+from .engine.report import fmt, history_figure, signed, write_readme, write_table
 
 NAME = "fem_convergence"
 TITLE = "Converged FEM reference for T1: observed order and GCI of peak and period"

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import beam
-from .common import Case, Results
-from .report import fmt, history_figure, write_contradictions, write_readme, write_table
+from .engine import steel_beam as beam
+from .engine.cases import Case, Results
+from .engine.report import fmt, history_figure, write_contradictions, write_readme, write_table
 
 NAME = "fig13_readings"
 TITLE = "Fig. 13: readings of the untreated boundary that could give \"about half\""
@@ -44,8 +44,8 @@ READINGS = {
 
 def loaded_c(raw: dict) -> float:
     """Force-weighted c_i = 2d/n0_i of the particles that carry the load (built as the run builds them)."""
-    from particle.model import build_model
-    from particle.scene import parse_scene
+    from particle.core.scene import parse_scene
+    from particle.pm.model import build_model
     m = build_model(parse_scene(raw))
     dofs, base = np.concatenate(m.loads.dofs), np.abs(np.concatenate(m.loads.base))
     return float(np.sum(base * m.bonds.c[dofs // 3]) / np.sum(base))

@@ -17,8 +17,8 @@ import numpy as np
 import pandas as pd
 
 from . import rc_beam
-from .common import Case, Results, require_scene
-from .report import fmt, save, write_readme, write_table
+from .engine.cases import Case, Results, require_scene
+from .engine.report import fmt, save, write_readme, write_table
 
 NAME = "localisation"
 TITLE = "RC beam: hinge location against particle count, load patch, beta and shear law"

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .common import Case, Results, require_scene
-from .report import fmt, history_figure, write_contradictions, write_readme, write_table
+from .engine.cases import Case, Results, require_scene
+from .engine.report import fmt, history_figure, write_contradictions, write_readme, write_table
 
 NAME = "mesh_dependence"
 TITLE = "Mesh-size dependence of softening, PM against DEM (paper Fig. 23, 24)"

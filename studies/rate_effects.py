@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import beam
-from .common import Case, CaseResult, Results, run_versions
-from .report import fmt, history_figure, signed, write_readme, write_table
+from .engine import steel_beam as beam
+from .engine.cases import Case, CaseResult, Results, run_versions
+from .engine.report import fmt, history_figure, signed, write_readme, write_table
 
 NAME = "rate_effects"
 TITLE = "T2 with strain hardening and strain-rate dependence (PM and FEM)"

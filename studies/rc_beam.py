@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import beam
-from .common import Case, Results, require_scene, runs_root
-from .report import fmt, history_figure, save_figure, write_readme, write_table
+from .engine import steel_beam as beam
+from .engine.cases import Case, Results, require_scene, runs_root
+from .engine.report import fmt, history_figure, save_figure, write_readme, write_table
 
 NAME = "rc_beam"
 TITLE = "RC beam under impact, elastic and elasto-plastic (paper Fig. 29-31)"

@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 
 from . import rc_beam
-from .common import Case, Results, require_scene
-from .report import fmt, save, save_figure, write_contradictions, write_readme, write_table
+from .engine.cases import Case, Results, require_scene
+from .engine.report import fmt, save, save_figure, write_contradictions, write_readme, write_table
 
 NAME = "rc_uncertainty"
 TITLE = "RC beam: the paper's unstated inputs propagated (Sobol indices, distributions, comparison)"
@@ -108,9 +108,9 @@ def numerical_cases() -> list[Case]:
 
 def _stable_dt() -> float:
     """The baseline's stable step (as the run computes it)."""
-    from particle.model import build_model
-    from particle.scene import parse_scene
-    from particle.timestep import stable_dt
+    from particle.core.scene import parse_scene
+    from particle.pm.model import build_model
+    from particle.pm.timestep import stable_dt
     scene = parse_scene(Case("x", SCENE).raw())
     return stable_dt(build_model(scene))[0]
 

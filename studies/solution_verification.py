@@ -1,6 +1,6 @@
 """Solution verification of T2, T3 and T4: three grids (and the dt spread from the time-step study) for every
 quantity the reports compare with the paper or the FEM; observed order and GCI where the grids are in the
-asymptotic range, else 3 x the grid spread (`studies.gci`). The table `uncertainty.csv` is the one the other reports cite.
+asymptotic range, else 3 x the grid spread (`studies.engine.gci`). The table `uncertainty.csv` is the one the other reports cite.
 """
 from __future__ import annotations
 
@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import beam, mesh_dependence, rc_beam, timestep
-from .common import Case, CaseResult, Results, run_versions
-from .gci import FS, spread, verdict
-from .report import fmt, save, signed, write_readme, write_table
+from . import mesh_dependence, rc_beam, timestep
+from .engine import steel_beam as beam
+from .engine.cases import Case, CaseResult, Results, run_versions
+from .engine.gci import FS, spread, verdict
+from .engine.report import fmt, save, signed, write_readme, write_table
 
 NAME = "solution_verification"
 TITLE = "Solution verification of T2, T3 and T4: grid and time-step uncertainty of every compared quantity"

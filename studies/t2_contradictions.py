@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import beam
-from .common import Case, Results
-from .report import fmt, history_figure, write_contradictions, write_readme, write_table
+from .engine import steel_beam as beam
+from .engine.cases import Case, Results
+from .engine.report import fmt, history_figure, write_contradictions, write_readme, write_table
 
 NAME = "t2_contradictions"
 TITLE = "T2: the two contradictions with the paper, each with a tested mechanism"
@@ -36,9 +36,9 @@ YIELD = 3.0e8
 def capacity(beta: float, n: int = 800) -> tuple[float, float]:
     """(elastic, plastic) axial capacity of one interior particle's springs across a section, per E A eps
     and per sigma_y A: sum over its bonds with e_x > 0 of c w e_x^3 and c w e_x."""
-    from particle.bonds import build_bonds
-    from particle.lattice import build_particles
-    from particle.scene import parse_scene
+    from particle.core.scene import parse_scene
+    from particle.pm.bonds import build_bonds
+    from particle.pm.lattice import build_particles
     scene = parse_scene(beam.pm_case(n, beta, scene=beam.PLASTIC).raw())
     p = build_particles(scene)
     b = build_bonds(scene, p)

@@ -12,10 +12,11 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from . import beam, rc_beam
-from .common import Case, CaseResult, Results, run_versions
-from .gci import gci
-from .report import fmt, save, signed, write_readme, write_table
+from . import rc_beam
+from .engine import steel_beam as beam
+from .engine.cases import Case, CaseResult, Results, run_versions
+from .engine.gci import gci
+from .engine.report import fmt, save, signed, write_readme, write_table
 
 NAME = "timestep"
 TITLE = "Time step: dt, dt/2, dt/4 and the safety factor (T1, T2, T4)"

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import gci
-from .common import ROOT, Case, Results, Skipped, require_scene
-from .report import fmt, save, write_readme, write_table
+from .engine import gci
+from .engine.cases import ROOT, Case, Results, Skipped, require_scene
+from .engine.report import fmt, save, write_readme, write_table
 
 NAME = "validation"
 TITLE = "Validation against a measurement: notched beam B4 (Gregoire et al. 2013), load against CMOD"

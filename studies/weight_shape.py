@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import beam
-from .common import Case, Results
-from .report import fmt, history_figure, reference_curves, signed, write_readme, write_table
+from .engine import steel_beam as beam
+from .engine.cases import Case, Results
+from .engine.report import fmt, history_figure, reference_curves, signed, write_readme, write_table
 
 NAME = "weight_shape"
 TITLE = "Weight function shape and influence radius"

@@ -6,10 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from studies.beam import beam_of
-
-from particle.scene import load_scene
-from particle.series import euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
+from particle.analytic.series import euler_bernoulli_modes, first_peak, midspan_response, period, timoshenko_modes
+from particle.core.scene import load_scene
+from studies.engine.steel_beam import beam_of
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "studies" / "scenes"

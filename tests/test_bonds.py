@@ -1,4 +1,4 @@
-"""The neighbour search of `particle.bonds`: on the lattice, by offsets, it finds exactly the pairs that a
+"""The neighbour search of `particle.pm.bonds`: on the lattice, by offsets, it finds exactly the pairs that a
 k-d tree finds within the influence radius (real pairs and mirror-image pairs), on random scenes."""
 import random
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from particle.bonds import build_bonds, images
-from particle.lattice import build_particles
-from particle.scene import parse_scene
-from particle.weights import WEIGHTS, influence_radius
+from particle.core.scene import parse_scene
+from particle.pm.bonds import build_bonds, images
+from particle.pm.lattice import build_particles
+from particle.pm.weights import WEIGHTS, influence_radius
 
 MATERIAL = {"model": "elastic", "E": 2e11, "nu": 0.3, "density": 7850.0}
 

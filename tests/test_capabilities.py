@@ -1,6 +1,6 @@
-"""Every scene field x every solver, generated from the schema: `particle.capabilities.KEYS` (derived
-from `particle/scene.py`: material models and their parameters, support kinds, probe kinds, every
-solver and output field, ...) times `particle.solvers.REGISTRY`. Each pair is run on a tiny scene
+"""Every scene field x every solver, generated from the schema: `particle.core.capabilities.KEYS` (derived
+from `particle/core/scene/`: material models and their parameters, support kinds, probe kinds, every
+solver and output field, ...) times `particle.core.solvers.REGISTRY`. Each pair is run on a tiny scene
 (8 x 4 particles, a few tens of steps) as a base and a variant that asks for the field, and must be,
 as the solver's capability table declares:
 
@@ -21,10 +21,10 @@ from contextlib import redirect_stderr
 import numpy as np
 import pytest
 
-from particle import solvers
-from particle.capabilities import CONDITIONAL, HONOURED, KEYS, NOT_APPLICABLE, REFUSED, asked
-from particle.run import simulate
-from particle.scene import SceneError, parse_scene
+from particle.core import solvers
+from particle.core.capabilities import CONDITIONAL, HONOURED, KEYS, NOT_APPLICABLE, REFUSED, asked
+from particle.core.run import simulate
+from particle.core.scene import SceneError, parse_scene
 
 T_END = 2e-5
 STEEL = {"model": "elastoplastic", "E": 2e11, "nu": 0.3, "density": 7850.0, "yield_stress": 2e7}
@@ -181,7 +181,7 @@ def same(a, b) -> bool:
 
 
 def test_the_command_line_prints_a_solver_table(capsys):
-    from particle.cli import main
+    from particle.core.cli import main
     assert main(["capabilities", "--solver", "fem"]) == 0
     out = capsys.readouterr().out
     assert "| `solver.kinematics` | refused | small strain only |" in out and out.count("\n| `") == len(KEYS)

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from particle.cli import main
+from particle.core.cli import main
 from conftest import T1
 
 SETS = ["--set", "output.checkpoint_every=400", "--set", "output.history_every=7", "--set", "solver.t_end=0.04"]
@@ -18,7 +18,7 @@ def run_cli(out, *extra):
 def test_resume_after_kill_9_equals_an_uninterrupted_run(tmp_path):
     ref, cut = tmp_path / "ref", tmp_path / "cut"
     run_cli(ref)
-    proc = subprocess.Popen([sys.executable, "-m", "particle.cli", "run", str(T1), "--out", str(cut), "--quiet", *SETS])
+    proc = subprocess.Popen([sys.executable, "-m", "particle.core.cli", "run", str(T1), "--out", str(cut), "--quiet", *SETS])
     deadline = time.time() + 120
     while not (cut / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.01)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from particle.run import simulate
-from particle.scene import load_scene
-from studies.common import run_cost_s
+from particle.core.run import simulate
+from particle.core.scene import load_scene
+from studies.engine.cases import run_cost_s
 
 pytestmark = pytest.mark.verification
 T1 = Path(__file__).resolve().parents[1] / "studies" / "scenes" / "steel_beam_elastic.toml"
@@ -39,7 +39,8 @@ def test_cost_of_a_real_run_lies_within_the_time_of_the_call(method):
 
 def test_equal_accuracy_ratios_per_pm_variant():
     import pandas as pd
-    from studies.bench import PM_VARIANTS, equal_accuracy_ratios
+
+    from studies.bench.t1 import PM_VARIANTS, equal_accuracy_ratios
     assert set(PM_VARIANTS) == {"as printed", "corrected"} and PM_VARIANTS["corrected"] == ("solver.shear_factor=2",)
     rows = [("pm", "as printed", "-", 0.04, 2.0, 0.1), ("pm", "as printed", "-", 0.02, 0.4, 0.5),
             ("pm", "corrected", "-", 0.04, 0.8, 0.1), ("pm", "corrected", "-", 0.02, 0.2, 0.5),
@@ -62,7 +63,8 @@ def test_equal_accuracy_ratios_per_pm_variant():
 
 def test_the_equal_accuracy_verdict_is_the_worst_judged_tolerance_the_pm_reaches():
     import pandas as pd
-    from studies.bench import equal_accuracy_ratios, equal_accuracy_speedup
+
+    from studies.bench.t1 import equal_accuracy_ratios, equal_accuracy_speedup
     rows = [("pm", "as printed", "-", 0.04, 2.0, 0.1), ("pm", "corrected", "-", 0.02, 0.15, 0.5),
             ("fem", "-", "quad1", 0.04, 1.2, 1.0), ("fem", "-", "quad2", 0.04, 0.3, 2.0)]
     runs = pd.DataFrame([{"case": "elastic", "method": m, "variant": v, "element": e, "spacing_m": s, "error_pct": err,
@@ -79,7 +81,8 @@ def test_the_equal_accuracy_verdict_is_the_worst_judged_tolerance_the_pm_reaches
 
 def test_equal_accuracy_judges_every_run_against_the_finest_fem_and_keeps_the_series_apart():
     import numpy as np
-    from studies import bench
+
+    from studies.bench import t1 as bench
     peaks = {("fem", 0.04, "quad2"): 0.03400, ("fem", 0.02, "quad2"): 0.03410}
     calls = []
 

@@ -1,4 +1,4 @@
-"""The shared driver (`particle.driver`) on a stepper that is no solver of the suite: an undamped
+"""The shared driver (`particle.core.driver`) on a stepper that is no solver of the suite: an undamped
 oscillator advanced by the leapfrog. Records, abort, interrupt and checkpoint/resume are the
 driver's, whatever the stepper."""
 import json
@@ -8,8 +8,8 @@ import signal
 import numpy as np
 import pytest
 
-from particle.driver import Unstable, drive
-from particle.scene import load_scene
+from particle.core.driver import Unstable, drive
+from particle.core.scene import load_scene
 from conftest import T1
 
 
@@ -84,7 +84,7 @@ def test_resume_from_a_checkpoint_equals_the_uninterrupted_run(tmp_path):
 
 
 def test_a_checkpoint_of_another_scene_is_refused_by_name(tmp_path):
-    from particle.scene import SceneError
+    from particle.core.scene import SceneError
     drive(Oscillator(), 10, scene("output.checkpoint_every=5"), tmp_path, sample, 2, progress=False)
     with pytest.raises(SceneError, match="different scene") as err:
         drive(Oscillator(), 10, scene("output.checkpoint_every=5", "solver.beta=4"), tmp_path, sample, 2,

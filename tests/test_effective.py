@@ -1,14 +1,14 @@
-"""particle.effective: the lattice's E, nu, G by homogenisation, against closed forms; `particle info`
+"""particle.pm.effective: the lattice's E, nu, G by homogenisation, against closed forms; `particle info`
 and summary.json report them, with a warning where the scene's nu or G is not what the lattice gives."""
 import json
 
 import numpy as np
 import pytest
 
-from particle import cli
-from particle.effective import effective_moduli, lattice_moduli, moduli_warnings, stencil
-from particle.run import simulate
-from particle.scene import load_scene, parse_scene
+from particle.core import cli
+from particle.core.run import simulate
+from particle.core.scene import load_scene, parse_scene
+from particle.pm.effective import effective_moduli, lattice_moduli, moduli_warnings, stencil
 from conftest import T1, block_scene
 
 

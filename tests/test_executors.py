@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from studies.common import Pool, Serial
+from studies.engine.executors import Pool, Serial
 
 pytestmark = [pytest.mark.verification, pytest.mark.slow]
 
@@ -25,7 +25,7 @@ def _die(_):
 
 
 def _bad_scene(_):
-    from particle.schema import SceneError
+    from particle.core.scene.schema import SceneError
     raise SceneError("materials.concrete.softening_modulus", 1e8, "give exactly one of softening_modulus or "
                      "fracture_energy")
 

@@ -13,14 +13,14 @@ import time
 import numpy as np
 import pytest
 
+from particle.core.cli import info, main
+from particle.core.resources import check
+from particle.core.run import simulate
+from particle.core.scene import SceneError, load_scene, parse_scene
+from particle.pm.model import build_model
+from particle.pm.resources import estimate
+from particle.pm.timestep import stable_dt
 from conftest import ROOT, T1
-from particle.cli import info, main
-from particle.model import build_model
-from particle.pm_resources import estimate
-from particle.resources import check
-from particle.run import simulate
-from particle.scene import SceneError, load_scene, parse_scene
-from particle.timestep import stable_dt
 
 SHORT = ["--set", "solver.t_end=2e-4", "--set", "output.frames_every=0", "--quiet"]
 E, RHO, D, B = 2e11, 7850.0, 0.01, 0.1
@@ -108,7 +108,7 @@ def test_documented_late_step_history_runs(tmp_path, capsys):
 
 # --- 5. the output folder's lock ----------------------------------------------------------------------
 
-HOLD = ("import sys, time\nfrom particle.outdir import claim\ncm = claim(sys.argv[1])\ncm.__enter__()\n"
+HOLD = ("import sys, time\nfrom particle.core.outdir import claim\ncm = claim(sys.argv[1])\ncm.__enter__()\n"
         "print('held', flush=True)\ntime.sleep(120)\n")
 
 
@@ -137,7 +137,7 @@ def test_two_concurrent_runs_never_share_a_folder(tmp_path):
     the folder about 5 s (0.2 s simulated), far longer than the two processes' start-up may differ on a
     loaded machine (at 0.02 s it held 0.65 s, and a CI dry run once saw both finish one after the other)."""
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "particle.cli", "run", str(T1), "--out", str(out), "--set", "solver.t_end=0.2",
+    cmd = [sys.executable, "-m", "particle.core.cli", "run", str(T1), "--out", str(out), "--set", "solver.t_end=0.2",
            "--set", "output.frames_every=200", "--quiet"]
     procs = [subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
              for _ in range(2)]
@@ -157,28 +157,28 @@ def test_interrupted_set_up_replaces_the_previous_runs_files(tmp_path, capsys, m
     assert main(["run", str(T1), "--out", str(out), "--set", "solver.t_end=2e-4", "--set", "output.frames_every=20",
                  "--set", "output.checkpoint_every=20", "--quiet"]) == 0
     assert (out / "frames.pvd").is_file() and (out / "history.csv").is_file() and (out / "checkpoint.npz").is_file()
-    import particle.solver_pm
+    import particle.pm.solver
 
     def interrupt(*a, **k):
         if how == "sigint":
             raise KeyboardInterrupt
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(5)
-    monkeypatch.setattr(particle.solver_pm, "build_model", interrupt)
+    monkeypatch.setattr(particle.pm.solver, "build_model", interrupt)
     assert main(["run", str(T1), "--out", str(out), *SHORT]) == 130
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
     assert not any((out / n).exists() for n in ("history.csv", "frames.pvd", "checkpoint.npz", "frames"))
 
 
 def test_the_running_summary_is_written_before_set_up(tmp_path, monkeypatch):
-    import particle.solver_pm
+    import particle.pm.solver
     out = tmp_path / "run"
     seen = {}
 
     def look(*a, **k):
         seen.update(json.loads((out / "summary.json").read_text()))
         raise KeyboardInterrupt
-    monkeypatch.setattr(particle.solver_pm, "build_model", look)
+    monkeypatch.setattr(particle.pm.solver, "build_model", look)
     assert main(["run", str(T1), "--out", str(out), *SHORT]) == 130
     assert seen["status"] == "running"
 
@@ -210,11 +210,11 @@ def test_info_at_1_28_million_particles_is_fast_and_states_the_estimates():
 
 @pytest.fixture
 def no_setup(monkeypatch):
-    import particle.solver_pm
+    import particle.pm.solver
 
     def refuse(*a, **k):
         raise AssertionError("the model was built")
-    monkeypatch.setattr(particle.solver_pm, "build_model", refuse)
+    monkeypatch.setattr(particle.pm.solver, "build_model", refuse)
 
 
 def test_a_scene_beyond_the_memory_is_refused_naming_the_estimate(tmp_path, capsys, no_setup):

@@ -11,13 +11,13 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.linalg import eigsh
 
-from conftest import T1_BEAM, T1_PULSE
-from particle.output import read_history
-from particle.scene import load_scene
-from particle import series
+from particle.analytic import series
+from particle.analytic.residual import up_crossings
+from particle.core.output import read_history
+from particle.core.scene import load_scene
 from reference_fem import operators
-from particle.residual import up_crossings
 from reference_fem.solve import build_model, run, simulate
+from conftest import T1_BEAM, T1_PULSE
 
 SCENE = Path(__file__).resolve().parents[1] / "studies" / "scenes" / "steel_beam_elastic.toml"
 ENERGY = ['probes.dissipated={kind="energy", component="dissipated"}',

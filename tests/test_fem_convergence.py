@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import T1_BEAM
-from particle.series import euler_bernoulli_modes
+from particle.analytic.series import euler_bernoulli_modes
 from studies.fem_convergence import spread_load
+from conftest import T1_BEAM
 
 pytestmark = pytest.mark.validation
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from particle.scene import Material, SceneError, parse_scene
+from particle.core.scene import Material, SceneError, parse_scene
 from reference_fem import damage
 from reference_fem.plasticity import elastic_matrix
 from reference_fem.solve import build_model, simulate

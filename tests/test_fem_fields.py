@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from particle.run import simulate as drive
-from particle.scene import SceneError, load_scene, parse_scene
+from particle.core.run import simulate as drive
+from particle.core.scene import SceneError, load_scene, parse_scene
 from reference_fem.solve import build_model, simulate
 from tests.conftest import SCENES
 
@@ -183,9 +183,10 @@ def test_sigterm_leaves_an_interrupted_summary_and_the_history(tmp_path):
     import subprocess
     import sys
     import time
+
     from tests.conftest import ROOT
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "particle.cli", "run", str(PLATE), "--solver", "fem", "--quiet",
+    proc = subprocess.Popen([sys.executable, "-m", "particle.core.cli", "run", str(PLATE), "--solver", "fem", "--quiet",
                              "--out", str(out), "--set", "solver.elastic=true", "--set", "solver.t_end=10.0",
                              "--set", "bodies.plate.spacing=0.0125"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from particle.scene import parse_scene
+from particle.core.scene import parse_scene
 from reference_fem import operators
 from reference_fem.mesh import build_mesh
 from reference_fem.plasticity import NCOMP, j2_update

@@ -8,12 +8,12 @@ import pytest
 import skfem as fe
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
-from particle.scene import Probe, SceneError, load_scene, parse_scene
+from particle.analytic.residual import residual_displacement
+from particle.core.scene import Probe, SceneError, load_scene, parse_scene
 from reference_fem import boundary, operators
 from reference_fem.mesh import build_mesh
 from reference_fem.plasticity import elastic_matrix
 from reference_fem.probes import State, build_probes
-from particle.residual import residual_displacement
 from reference_fem.solve import build_model, simulate
 
 SCENE = Path(__file__).resolve().parents[1] / "studies" / "scenes" / "steel_beam_elastic.toml"

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from particle.cli import main
+from particle.core.cli import main
 from conftest import ROOT, T1
 
 SETS = ["--solver", "fem", "--set", "bodies.beam.spacing=0.04", "--set", "solver.t_end=0.006",
@@ -21,7 +21,7 @@ SETS = ["--solver", "fem", "--set", "bodies.beam.spacing=0.04", "--set", "solver
 def test_fem_killed_by_sigterm_resumes_bit_for_bit(tmp_path):
     ref, cut = tmp_path / "ref", tmp_path / "cut"
     assert main(["run", str(T1), "--out", str(ref), "--quiet", *SETS]) == 0
-    proc = subprocess.Popen([sys.executable, "-m", "particle.cli", "run", str(T1), "--out", str(cut), "--quiet", *SETS],
+    proc = subprocess.Popen([sys.executable, "-m", "particle.core.cli", "run", str(T1), "--out", str(cut), "--quiet", *SETS],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 120
     while not (cut / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
@@ -46,9 +46,10 @@ def test_fem_resume_restores_the_material_state(tmp_path, law):
     """Resumed from a checkpoint after yielding (J2) or cracking (crack-band damage) and unloading, the
     FEM ends where the uninterrupted run ends, bit for bit (without the material state it does not:
     checked by hand for both laws with the material arrays left out of `FemStepper.restore`)."""
-    from particle.run import simulate
-    from particle.scene import parse_scene
     from test_capabilities import base_scene, chain, concrete, setter
+
+    from particle.core.run import simulate
+    from particle.core.scene import parse_scene
     raw = base_scene("fem")
     chain(concrete(tensile_strength=4e6) if law == "concrete" else setter("materials.m.yield_stress", 2e7),
           setter("output.checkpoint_every", 7), setter("solver.t_end", 4e-5),

@@ -1,4 +1,4 @@
-"""studies.gci: observed order on grids of any ratio, the asymptotic-range verdict and the GCI, on synthetic
+"""studies.engine.gci: observed order on grids of any ratio, the asymptotic-range verdict and the GCI, on synthetic
 sequences f(h) = f0 + c h^p (+ noise or oscillation) whose answers are known in closed form."""
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from studies.gci import FS, FS_ANOMALOUS, gci, observed_order
+from studies.engine.gci import FS, FS_ANOMALOUS, gci, observed_order
 
 pytestmark = pytest.mark.verification
 
@@ -79,7 +79,7 @@ def test_only_the_three_finest_grids_are_used():
 
 
 def test_fewer_than_three_grids_give_no_order_and_three_times_the_spread():
-    from studies.gci import verdict
+    from studies.engine.gci import verdict
     two = verdict((2.0, 1.0), [10.2, 10.0])
     assert not two["asymptotic"] and math.isnan(two["GCI fine [%]"]) and math.isnan(two["observed order p"])
     assert two["uncertainty [%]"] == pytest.approx(3 * 2.0)

@@ -1,14 +1,14 @@
-"""The structured-lattice kernel (particle/grid.py, particle/grid_kernel.py) against the bond-list kernel:
+"""The structured-lattice kernel (particle/pm/grid.py, particle/pm/grid_kernel.py) against the bond-list kernel:
 the same forces, energies, stresses and spring state after one call, and the same displacements after
 a run of steps, on every shipped scene (symmetry images, ghost n0, weaken lines, notches, several
 materials and laws, moving supports); which kernel runs and why it falls back."""
 import numpy as np
 import pytest
 
-from particle.integrate import Stepper
-from particle.model import build_model
-from particle.scene import load_scene, parse_scene
-from particle.timestep import stable_dt
+from particle.core.scene import load_scene, parse_scene
+from particle.pm.integrate import Stepper
+from particle.pm.model import build_model
+from particle.pm.timestep import stable_dt
 from conftest import SCENES, block_scene
 
 SHIPPED = sorted(p.name for p in SCENES.glob("*.toml"))
@@ -89,7 +89,7 @@ def test_structured_kernel_on_corotational_dem_and_wide_stencils(solver):
 @pytest.mark.verification
 @pytest.mark.parametrize("material", ["elastic", "elastoplastic"])
 def test_structured_kernel_on_two_threads_equals_one_bit_for_bit(material):
-    from studies.bench import block
+    from studies.bench.kernels import block
     model = build_model(parse_scene(block(90 * 60, material)))
     model.use_kernel("structured")
     assert model.kernel == "structured" and model.groups[0].n >= model.parallel_min_bonds
@@ -124,9 +124,11 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
     # tiny sizes: the table, the targets and the README come out of one run (the numbers mean nothing here);
     # the equal-accuracy runs are stand-ins (their fresh processes are `bench.t1_run`, tested by the bench itself)
     import pandas as pd
-    from studies import bench
+
+    from studies.bench import __main__ as bench
+    from studies.bench import t1
     fake = lambda scene_file, method, spacing, element="quad2", extra=(): (0.034 + spacing / 100, 10 * spacing, 10)
-    monkeypatch.setattr(bench, "_fresh_t1_run", fake)
+    monkeypatch.setattr(t1, "_fresh_t1_run", fake)
     reports = tmp_path / "reports"
     for study, (a, b) in (("beta", (30, 90)), ("performance", (999, 999))):   # the benchmark's own rows excepted
         (reports / study).mkdir(parents=True)

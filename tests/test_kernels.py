@@ -3,10 +3,10 @@ Python step loop, the stress-free kernel variant, and the benchmark's kernel tim
 import numpy as np
 import pytest
 
-from particle import integrate
-from particle.model import build_model
-from particle.run import simulate
-from particle.scene import load_scene, parse_scene
+from particle.core.run import simulate
+from particle.core.scene import load_scene, parse_scene
+from particle.pm import integrate
+from particle.pm.model import build_model
 from conftest import SCENES, block_scene
 
 
@@ -54,7 +54,7 @@ def test_unstable_run_is_caught_inside_a_compiled_run_of_steps():
 
 
 def test_benchmark_kernel_rate_on_a_small_block():
-    from studies.bench import kernel_rate
+    from studies.bench.kernels import kernel_rate
     one, two = kernel_rate(1000, "elastoplastic", 3)
     for r in (one, two):
         assert r["bonds"] > r["particles"] > 900 and np.isfinite(r["bond_updates_per_s"]) and r["us_per_step"] > 0
@@ -63,7 +63,7 @@ def test_benchmark_kernel_rate_on_a_small_block():
 
 def test_plain_lanczos_bounds_the_arpack_omega_max_from_above_closely():
     # the large-model path of the stable time step: never below ARPACK's converged value, at most 1e-3 above
-    from particle import timestep
+    from particle.pm import timestep
     m = build_model(parse_scene(block_scene(nx=60, ny=40, solver={"beta": 4.0},
                                             symmetry={"s": {"axis": "x", "at": 0.6}})))
     exact = timestep.omega_max(m)
@@ -83,8 +83,8 @@ def test_an_elastic_scene_compiles_no_inelastic_law(tmp_path):
     import os
     import subprocess
     import sys
-    code = ("import gc; from numba.core.dispatcher import Dispatcher; from particle.run import simulate; "
-            "from particle.scene import load_scene; from particle.laws import LAWS; "
+    code = ("import gc; from numba.core.dispatcher import Dispatcher; from particle.core.run import simulate; "
+            "from particle.core.scene import load_scene; from particle.pm.laws import LAWS; "
             f"simulate(load_scene({str(SCENES / 'steel_beam_elastic.toml')!r}, ['solver.t_end=1e-4']), progress=False); "
             "ks = [d for d in gc.get_objects() if isinstance(d, Dispatcher) and d.py_func.__name__ == 'run' "
             "and d.signatures]; "

@@ -8,8 +8,8 @@ w^2 = 2 c E A / (m D) and the shear-rotation mode w^2 = c G' A (2/(m D) + a D / 
 import numpy as np
 import pytest
 
-from particle.model import build_model
-from particle.scene import parse_scene
+from particle.core.scene import parse_scene
+from particle.pm.model import build_model
 from conftest import block_scene
 
 D, B, E, NU, RHO = 0.01, 0.1, 2e11, 0.3, 7850.0

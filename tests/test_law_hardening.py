@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from particle import kernels
-from particle.laws import LAWS, UnknownLaw, get, law_of
-from particle.scene import load_scene
+from particle.core.scene import load_scene
+from particle.pm import kernels
+from particle.pm.laws import LAWS, UnknownLaw, get, law_of
 from reference_fem.plasticity import j2_hardening
 from conftest import SCENES
 
@@ -132,7 +132,7 @@ def test_the_hardening_law_is_selected_only_when_a_scene_asks_for_it():
     ("materials.steel.rate=3", "materials.steel.rate"),
 ])
 def test_bad_hardening_and_rate_fields_are_refused_by_name(override, field):
-    from particle.schema import SceneError
+    from particle.core.scene.schema import SceneError
     with pytest.raises(SceneError) as exc:
         load_scene(SCENES / "steel_beam_plastic.toml", [override])
     assert exc.value.field.startswith(field)
@@ -146,8 +146,8 @@ RATE_SCENE = ["bodies.beam.spacing=0.04", "materials.steel.hardening_modulus=2e9
 def test_rate_law_compiled_steps_equal_the_python_step_loop_and_the_energy_balance_closes(monkeypatch):
     # the rate reads dt: the compiled runs of steps and the Python step (dt through internal_forces) agree bit
     # for bit; the dissipation booked per spring keeps KE + SE + D - W small while the beam yields
-    from particle import integrate
-    from particle.run import simulate
+    from particle.core.run import simulate
+    from particle.pm import integrate
     scene = load_scene(SCENES / "steel_beam_plastic.toml", [*RATE_SCENE, "solver.t_end=0.01"])
     fast = simulate(scene, progress=False)
     monkeypatch.setattr(integrate.Stepper, "steps", lambda self, n: [self.step(False) for _ in range(n)])
@@ -160,7 +160,7 @@ def test_rate_law_compiled_steps_equal_the_python_step_loop_and_the_energy_balan
 
 
 def test_a_composite_refuses_a_steel_with_hardening_by_name():
-    from particle.schema import SceneError
+    from particle.core.scene.schema import SceneError
     with pytest.raises(SceneError) as exc:
         load_scene(SCENES / "rc_beam.toml", ["materials.rebar.hardening_modulus=2e9"])
     assert exc.value.field == "materials.rebar.hardening_modulus" and "composite" in str(exc.value)

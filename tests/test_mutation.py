@@ -1,6 +1,6 @@
 """Mutation tests: a wrong model must fail the validation checks.
 
-Each perturbation of `particle.perturb` (the test hook, identity by default, unreachable from a scene)
+Each perturbation of `particle.pm.perturb` (the test hook, identity by default, unreachable from a scene)
 is applied alone; the validation checks are then run on models built under it: T1 at 800 particles
 against its lattice-equivalent beam (tests/test_t1_elastic.py; the reference takes G_eff, span, I and
 mass from the scene and the closed form, so the perturbation does not move it) and the two-particle
@@ -8,10 +8,10 @@ spectrum against its closed form (tests/test_lattice_closed_form.py). The test a
 one of them fails, and records which.
 """
 import pytest
-
-from particle.perturb import IDENTITY, PERTURBATION, perturbed
 from test_lattice_closed_form import spectrum_error
 from test_t1_elastic import lattice_beam_check, lattice_beam_errors, run_t1
+
+from particle.pm.perturb import IDENTITY, PERTURBATION, perturbed
 
 MUTATIONS = {
     "G x 2": {"shear_modulus": 2.0},

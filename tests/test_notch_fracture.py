@@ -7,16 +7,15 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from particle.bonds import build_bonds
-from particle.lattice import build_particles
-from particle.model import build_model
-from particle.probes import ProbeSet, State
-from particle.ramp import ramp, ramp_integral, ramp_rate
-from particle.run import simulate
-from particle.scene import Probe, parse_scene
-from particle.schema import SceneError
+from particle.core.ramp import ramp, ramp_integral, ramp_rate
+from particle.core.run import simulate
+from particle.core.scene import Probe, parse_scene
+from particle.core.scene.schema import SceneError
+from particle.pm.bonds import build_bonds
+from particle.pm.lattice import build_particles
+from particle.pm.model import build_model
+from particle.pm.probes import ProbeSet, State
 from conftest import block_scene
-
 
 # --- velocity ramp ---------------------------------------------------------------------------------
 
@@ -276,7 +275,7 @@ def test_crack_band_softening_slope_follows_from_the_fracture_energy():
 @pytest.mark.verification
 def test_mass_scaling_multiplies_the_masses_and_is_reported():
     # dt_crit = 2 / omega_max grows with sqrt(s) when every mass is multiplied by s
-    from particle.timestep import stable_dt
+    from particle.pm.timestep import stable_dt
     one = build_model(parse_scene(_bar()))
     four = build_model(parse_scene(_bar(solver={"beta": 1.0, "t_end": 1e-4, "mass_scaling": 4.0})))
     assert np.allclose(four.particles.inertia, 4.0 * one.particles.inertia, rtol=1e-14)

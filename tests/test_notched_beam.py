@@ -5,10 +5,10 @@ import functools
 import numpy as np
 import pytest
 
-from particle.run import simulate
-from particle.scene import load_scene
-from conftest import SCENES
+from particle.core.run import simulate
+from particle.core.scene import load_scene
 from studies.validation import measured, peak_band
+from conftest import SCENES
 
 B4 = SCENES / "notched_beam_b4.toml"
 

@@ -5,13 +5,13 @@ import signal
 import threading
 
 import numpy as np
-import pyvista as pv
 import pytest
+import pyvista as pv
 
-from particle.cli import main
-from particle.output import read_history
-from particle.run import simulate
-from particle.scene import load_scene
+from particle.core.cli import main
+from particle.core.output import read_history
+from particle.core.run import simulate
+from particle.core.scene import load_scene
 from conftest import T1
 
 QUICK = ["bodies.beam.spacing=0.04", "solver.t_end=0.004", "output.frames_every=200", "output.history_every=5"]
@@ -88,6 +88,6 @@ def test_peak_memory_is_the_process_own_not_its_parents():
     import subprocess
     import sys
     ballast = np.ones(400 * 2 ** 20 // 8)          # the parent touches 400 MB
-    code = "from particle.output import peak_memory_mb; print(peak_memory_mb())"
+    code = "from particle.core.output import peak_memory_mb; print(peak_memory_mb())"
     child = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
     assert ballast.sum() > 0 and child < 300.0

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from particle import kernels
-from particle.model import build_model
-from particle.probes import particle_stress
-from particle.scene import parse_scene
+from particle.core.scene import parse_scene
+from particle.pm import kernels
+from particle.pm.model import build_model
+from particle.pm.probes import particle_stress
 from conftest import block_scene
 
 E_STEEL, G_STEEL = 2e11, 2e11 / 2.6

@@ -4,9 +4,9 @@ import functools
 import numpy as np
 import pytest
 
-from particle.run import simulate
-from particle.scene import load_scene
-from particle.series import LayeredBeam, first_peak, midspan_response, period, timoshenko_modes
+from particle.analytic.series import LayeredBeam, first_peak, midspan_response, period, timoshenko_modes
+from particle.core.run import simulate
+from particle.core.scene import load_scene
 from conftest import SCENES
 
 T4 = SCENES / "rc_beam.toml"
@@ -30,7 +30,7 @@ def test_composite_particles_follow_eq_11_12_and_table_1():
     assert c.params["tensile_yield"] == 31e6
     raw = load_scene(T4).raw
     del raw["materials"]["composite"]["tensile_yield"]
-    from particle.scene import parse_scene
+    from particle.core.scene import parse_scene
     assert parse_scene(raw).materials["composite"].params["tensile_yield"] == pytest.approx(33.7e6, rel=1e-3)
 
 

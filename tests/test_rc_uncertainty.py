@@ -10,10 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from particle.materials import concrete_stress
-from particle.scene import load_scene
-from studies import fig13_readings, rc_beam, rc_uncertainty as unc, t2_contradictions
-from studies.report import write_contradictions, write_index
+from particle.core.scene import load_scene
+from particle.pm.materials import concrete_stress
+from studies import fig13_readings, rc_beam
+from studies import rc_uncertainty as unc
+from studies import t2_contradictions
+from studies.engine.report import write_contradictions, write_index
 from conftest import SCENES, T1
 
 
@@ -30,8 +32,8 @@ def test_design_prefix_is_the_smaller_design():
 
 @pytest.mark.verification
 def test_sample_overrides_resolve_to_the_sampled_scene():
-    from particle.scene import parse_scene
-    from studies.common import Case
+    from particle.core.scene import parse_scene
+    from studies.engine.cases import Case
     x = np.array([4.0, 40.0, 0.5, 0.9, 32.0, 150.0, 100.0, 2400.0])
     s = parse_scene(Case("x", unc.SCENE, unc.overrides(x)).raw())
     c = s.materials["concrete"].params

@@ -1,10 +1,10 @@
-"""Report helpers (studies/report.py)."""
+"""Report helpers (studies/engine/report.py)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from studies.report import thin
+from studies.engine.report import thin
 
 
 @pytest.mark.verification
@@ -29,10 +29,12 @@ def test_report_files_are_written_atomically(tmp_path, monkeypatch):
     # file) must leave the old file whole, file by file: a direct write would have overwritten it
     import os
     from pathlib import Path
+
     import matplotlib.pyplot as plt
     import pandas as pd
-    from particle import output
-    from studies import report
+
+    from particle.core import output
+    from studies.engine import report
 
     study = tmp_path / "s"
 

@@ -1,10 +1,10 @@
 """Scene validation: bad input is refused before any computation, naming the field."""
 import pytest
 
-from particle.cli import main
-from particle.model import build_model
-from particle.scene import SceneError, load_scene, parse_scene
-from particle.timestep import stable_dt
+from particle.core.cli import main
+from particle.core.scene import SceneError, load_scene, parse_scene
+from particle.pm.model import build_model
+from particle.pm.timestep import stable_dt
 from conftest import T1, block_scene
 
 

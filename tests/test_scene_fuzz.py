@@ -6,8 +6,8 @@ import tomllib
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from particle.model import build_model
-from particle.scene import SceneError, parse_scene
+from particle.core.scene import SceneError, parse_scene
+from particle.pm.model import build_model
 from conftest import SCENES
 
 BASES = [tomllib.loads((SCENES / f).read_text()) for f in

@@ -1,6 +1,6 @@
 """Schema fuzz (hypothesis): valid scenes generated from the schema, then mutated (types, ranges,
 cross-field consistency, names, geometry that selects nothing), run through the command line
-`particle.cli.main` with a tiny t_end on every solver. No traceback; every refusal is one line that
+`particle.core.cli.main` with a tiny t_end on every solver. No traceback; every refusal is one line that
 names a field; a run that is not refused completes (or is aborted with a reason)."""
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from particle.cli import main
 from test_bad_input import write_toml
+
+from particle.core.cli import main
 
 D_CHOICES = (0.01, 0.02)
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from particle.series import Beam, euler_bernoulli_modes, midspan_response, timoshenko_modes
+from particle.analytic.series import Beam, euler_bernoulli_modes, midspan_response, timoshenko_modes
 from conftest import T1_BEAM, T1_PULSE
 
 

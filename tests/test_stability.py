@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from particle.model import build_model
-from particle.run import simulate
-from particle.scene import load_scene, parse_scene
-from particle.series import first_peak
+from particle.analytic.series import first_peak
+from particle.core.run import simulate
+from particle.core.scene import load_scene, parse_scene
+from particle.pm.model import build_model
 from conftest import SCENES, T1, block_scene
 
 pytestmark = pytest.mark.stability
@@ -94,8 +94,8 @@ def test_a_force_load_cannot_excite_the_checkerboard_mode():
     scene = load_scene(T1, ["loads.impact.select={point=[0.7, 0.2]}", "loads.impact.direction=[0.6, -0.8]",
                             "solver.t_end=0.01"])
     m = build_model(scene)
-    from particle.integrate import Stepper, run_steps
-    from particle.timestep import stable_dt
+    from particle.pm.integrate import Stepper, run_steps
+    from particle.pm.timestep import stable_dt
     dt, _ = stable_dt(m)
     st = Stepper(m, dt)
     amp = []

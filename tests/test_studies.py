@@ -9,11 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from studies import beam
 from studies.__main__ import discover, main
-from studies.common import CacheOnly, Serial, run_cases
 from studies.accuracy_cost import pareto
-from studies.report import fmt
+from studies.engine import steel_beam as beam
+from studies.engine.executors import CacheOnly, Serial
+from studies.engine.report import fmt
+from studies.engine.sweep import run_cases
 
 pytestmark = pytest.mark.slow
 STUDIES = discover()[1]
@@ -115,7 +116,7 @@ def test_pareto_front():
 
 def test_dask_cluster_gives_the_serial_results(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
-    from studies.common import DaskScheduler
+    from studies.engine.executors import DaskScheduler
     cases = [beam.pm_case(200, b) for b in (1, 4)]
     cases = [type(c)(c.name, c.scene, c.overrides + ("solver.t_end=0.005",), c.meta) for c in cases]
     monkeypatch.setenv("STUDIES_RUNS", str(tmp_path / "serial"))

@@ -6,7 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from studies.common import Case, Serial, run_cases
+from studies.engine.cases import Case
+from studies.engine.executors import Serial
+from studies.engine.sweep import run_cases
 
 CASE = Case("t1_short", "steel_beam_elastic.toml", ("solver.t_end=1e-4", "output.frames_every=0"))
 
@@ -43,7 +45,9 @@ def test_an_interrupted_cache_entry_is_run_again(tmp_path, monkeypatch):
 @pytest.mark.verification
 def test_a_report_accepts_the_runs_of_a_named_older_code_version_only(tmp_path, monkeypatch):
     import shutil
-    from studies.common import CacheOnly, run_versions
+
+    from studies.engine.cases import run_versions
+    from studies.engine.executors import CacheOnly
     monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
     first = run_cases("x", [CASE], Serial(), progress=False, log=lambda s: None)["t1_short"]
     digest, version = first.key.rsplit("-", 1)
@@ -92,7 +96,7 @@ class Recorder:
 def test_the_kernel_warm_up_compiles_each_set_of_kernels_once_the_largest_first(tmp_path, monkeypatch):
     # the DEM runs the PM's kernels, so it adds no short run (in the quick sweep: 19 candidate scenes, 5
     # distinct sets of kernels); the set that compiles most goes first
-    from studies.common import warm_kernels
+    from studies.engine.warmup import warm_kernels
     monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
     cases = [Case("a", "steel_beam_elastic.toml", ()), Case("b", "steel_beam_elastic.toml", ('solver.method="dem"',)),
              Case("c", "rc_beam.toml", ())]
@@ -107,7 +111,7 @@ def test_the_kernel_warm_up_compiles_a_shared_law_in_one_task_its_lightest_kerne
     # the tension plate's concrete kernel and the RC beam's multi-group loop (concrete and composite)
     # share the concrete law's bond forces: one worker compiles both, the plate first, so that the loop
     # reuses its forces; compiled in two workers, the concrete law was compiled twice side by side
-    from studies.common import warm_kernels
+    from studies.engine.warmup import warm_kernels
     monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
     cases = [Case("e", "steel_beam_elastic.toml", ()), Case("r", "rc_beam.toml", ()),
              Case("t", "tension_plate.toml", ())]
@@ -145,7 +149,8 @@ class Counting(Serial):
 @pytest.mark.verification
 def test_a_run_that_several_studies_need_runs_once_and_each_gets_its_frames(tmp_path, monkeypatch):
     from dataclasses import replace
-    from studies.common import run_sweep
+
+    from studies.engine.sweep import run_sweep
     monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
     case = Case("t1_short", "steel_beam_elastic.toml", ("solver.t_end=1e-4",))
     got, ex = {}, Counting()

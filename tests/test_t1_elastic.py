@@ -4,12 +4,12 @@ import functools
 import numpy as np
 import pytest
 
-from particle.integrate import Stepper, run_steps
-from particle.model import build_model
-from particle.run import simulate
-from particle.scene import load_scene, parse_scene
-from particle.timestep import stable_dt
-from studies import lattice_beam
+from particle.core.run import simulate
+from particle.core.scene import load_scene, parse_scene
+from particle.pm.integrate import Stepper, run_steps
+from particle.pm.model import build_model
+from particle.pm.timestep import stable_dt
+from studies.engine.steel_beam import lattice_measures
 from conftest import T1, block_scene, peak_and_period
 
 SPACING = {200: 0.04, 800: 0.02, 3200: 0.01, 12800: 0.005}
@@ -38,10 +38,10 @@ def run_t1(n: int, *overrides: str):
 
 
 def lattice_beam_errors(res) -> tuple[float, float]:
-    """Relative peak and period errors of a T1 run against its lattice-equivalent beam (studies.lattice_beam:
+    """Relative peak and period errors of a T1 run against its lattice-equivalent beam (particle.analytic.lattice_beam:
     span, lumped I and rotary inertia from the scene's particles, G_eff = shear_factor G/2 in closed form)."""
     pk, _, T = measured(res)
-    ref = lattice_beam.measures(res.model.scene)["lattice beam"]
+    ref = lattice_measures(res.model.scene)["lattice beam"]
     return pk / ref.peak - 1, T / ref.period - 1
 
 

@@ -4,10 +4,10 @@ import functools
 import numpy as np
 import pytest
 
-from particle.run import simulate
-from particle.scene import load_scene
-from particle.residual import last_yield_time, residual_displacement
-from particle.series import first_peak
+from particle.analytic.residual import last_yield_time, residual_displacement
+from particle.analytic.series import first_peak
+from particle.core.run import simulate
+from particle.core.scene import load_scene
 from conftest import SCENES
 
 T2 = SCENES / "steel_beam_plastic.toml"

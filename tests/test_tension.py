@@ -4,9 +4,9 @@ import functools
 import numpy as np
 import pytest
 
-from particle.model import build_model
-from particle.run import simulate
-from particle.scene import load_scene
+from particle.core.run import simulate
+from particle.core.scene import load_scene
+from particle.pm.model import build_model
 from conftest import SCENES
 
 T3 = SCENES / "tension_plate.toml"

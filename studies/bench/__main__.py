@@ -1,0 +1,115 @@
+"""Benchmark: bond-kernel throughput of the structured and bond-list kernels against the machine's
+memory bandwidth (STREAM triad, same run), bytes per bond with a bytes-moved model, a large scene's
+set-up and steps, T1's cost, and T1 against the FEM reference at equal accuracy, each beside its target.
+
+    python -m studies.bench [--quick] [--sizes 1e3,1e5] [--big N] [--no-accuracy] [--out reports/performance]
+
+Writes targets.csv/.md, table.csv/.md, equal_accuracy*.csv/.md, runs.json, throughput.png and README.md.
+Run it on a quiet machine: the load average at the start is written beside the numbers.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from particle.core.output import atomic_write_text
+from .kernels import KERNELS, MATERIALS, bytes_moved, kernel_rate, stream_triad
+from .large import million_steps, recorded_sweep
+from .paths import ROOT
+from .report import _figure, _readme, _write_table, targets_table
+from .t1 import t1_equal_accuracy, t1_run, t1_timing
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m studies.bench", description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="sizes up to 1e5 particles, fewer steps")
+    ap.add_argument("--sizes", default=None, help="comma-separated particle counts of the kernel rows "
+                    "(default 1e3, 1e4, 1e5 and, without --quick, 1e6)")
+    ap.add_argument("--repeats", type=int, default=None, help="timed calls per kernel row (default 41; 11 at 1e6)")
+    ap.add_argument("--big", type=int, default=None, help="particles of the large-scene run in a fresh process "
+                    "(default 1e7, the target's size; 1e6 with --quick; 0 = skip)")
+    ap.add_argument("--no-accuracy", action="store_true", help="skip T1 at equal accuracy against the FEM")
+    ap.add_argument("--no-t1", action="store_true", help="skip the T1 timings")
+    ap.add_argument("--triad-size", type=int, default=20_000_000, help="elements of each STREAM triad array")
+    ap.add_argument("--out", default=str(ROOT / "reports" / "performance"))
+    ap.add_argument("--reports", default=str(ROOT / "reports"), help="the studies' reports whose recorded run "
+                    "times estimate the full sweep")
+    ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
+    ap.add_argument("--t1-run", default=None, help=argparse.SUPPRESS)          # one fresh-process T1 run (JSON args)
+    args = ap.parse_args(argv)
+    if args.million:
+        print(json.dumps(million_steps(args.million)))
+        return 0
+    if args.t1_run:
+        a = json.loads(args.t1_run)
+        print(json.dumps(t1_run(*a[:4], tuple(a[4]) if len(a) > 4 else ())))
+        return 0
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else ["?"] * 3
+    git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
+    code = git.stdout.strip() or "unknown"
+    print(f"load average before the run: {' '.join(load)}", file=sys.stderr)
+    bw, bw2 = stream_triad(1, args.triad_size), stream_triad(2, args.triad_size)
+    print(f"STREAM triad: {bw:.2f} GB/s (1 thread), {bw2:.2f} GB/s (2 threads)", file=sys.stderr)
+    sizes = ([int(float(v)) for v in args.sizes.split(",")] if args.sizes else
+             [1_000, 10_000, 100_000] + ([] if args.quick else [1_000_000]))
+    rows = []
+    for material in MATERIALS:
+        for n in sizes:
+            if material != "elastic" and n > 100_000:
+                continue
+            for kernel in KERNELS:
+                reps = args.repeats or (11 if n >= 1_000_000 else 41)
+                one, two = kernel_rate(n, material, reps, kernel)
+                rows += [one, two]
+                print(f"  {kernel:10s} {material:14s} {one['particles']:>8d} particles: {one['bond_updates_per_s']:.3g} "
+                      f"bond updates/s on 1 thread, {two['bond_updates_per_s']:.3g} on 2 "
+                      f"({two['speedup_2_threads']:.2f}x), {one['bytes_per_bond']:.1f} B/bond", file=sys.stderr)
+    df = pd.DataFrame(rows)
+    df["bytes_moved_per_bond"] = bytes_moved(df)
+    df["bandwidth_fraction"] = (df["bond_updates_per_s"] * df["bytes_moved_per_bond"]
+                                / (np.where(df["threads"] > 1, bw2, bw) * 1e9))
+    _write_table(df, out / "table")
+    _figure(df, out / "throughput.png")
+    t1 = None if args.no_t1 else t1_timing()
+    if t1 is not None:
+        print(f"  T1 800 particles with outputs: {t1['total_s']:.3f} s ({t1['kernel']}), fresh process "
+              f"{t1['process_warm_cache_s']:.2f} s", file=sys.stderr)
+    big = None
+    if args.big is None:
+        args.big = 1_000_000 if args.quick else 10_000_000
+    if args.big:
+        r = subprocess.run([sys.executable, "-m", "studies.bench", "--million", str(args.big)], capture_output=True,
+                           text=True, cwd=ROOT, check=True)
+        big = json.loads(r.stdout.strip().splitlines()[-1])
+        print(f"  {big['particles']} particles, {big['steps']} steps: set-up {big['setup_s']:.1f} s (model "
+              f"{big['model_s']:.1f} s, time step {big['time_step_s']:.1f} s), run "
+              f"{big['run_s']:.1f} s, peak {big['peak_rss_mb']:.0f} MB", file=sys.stderr)
+    eq = refs = ratio = None
+    if not args.no_accuracy:
+        eq, refs, ratio = t1_equal_accuracy(args.quick)
+        for name, frame in (("equal_accuracy", eq), ("equal_accuracy_reference", refs),
+                            ("equal_accuracy_ratio", ratio)):
+            _write_table(frame, out / name)
+    sweep = recorded_sweep(Path(args.reports))
+    targets = targets_table(df, t1, big, ratio, sweep)
+    _write_table(targets, out / "targets")
+    cli = list(argv if argv is not None else sys.argv[1:])
+    atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": cli,
+                                                     "load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
+                                                     "large": big, "recorded_sweep": sweep}, indent=2) + "\n")
+    _readme(df, targets, eq, refs, ratio, bw, bw2, t1, big, load, out / "README.md",
+            f"python -m studies.bench {' '.join(cli)}".strip(), code, sweep)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""Bond-kernel throughput: the structured and bond-list kernels on square blocks against the machine's
+memory bandwidth (STREAM triad, same run), bytes per bond with a bytes-moved model."""
+from __future__ import annotations
+
+import time
+
+import numba as nb
+import numpy as np
+import pandas as pd
+
+from particle.core.output import peak_memory_mb
+from particle.core.scene import parse_scene
+from particle.pm.model import build_model
+
+LARGE = 90_000          # "1e5 particles or more": the 316 x 316 block holds 99856
+MATERIALS = {
+    "elastic": {"model": "elastic", "E": 2e11, "nu": 0.3, "density": 7850.0},
+    "elastoplastic": {"model": "elastoplastic", "E": 2e11, "nu": 0.3, "density": 7850.0, "yield_stress": 3e8},
+    "softening": {"model": "concrete", "E": 2e10, "nu": 0.2, "density": 2500.0, "tensile_strength": 2e6,
+                  "compressive_strength": 2e7, "softening_modulus": 1e8},
+}
+
+
+@nb.njit(cache=True, parallel=True)
+def _triad(a, b, c, s):
+    for i in nb.prange(a.shape[0]):
+        a[i] = b[i] + s * c[i]
+
+
+def stream_triad(threads: int = 1, n: int = 20_000_000, repeat: int = 5) -> float:
+    """STREAM triad a = b + s c on `threads` threads; bandwidth [GB/s] counting 3 x 8 bytes per element (median)."""
+    nb.set_num_threads(threads)
+    a, b, c = np.zeros(n), np.random.rand(n), np.random.rand(n)
+    _triad(a, b, c, 3.0)
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        _triad(a, b, c, 3.0)
+        times.append(time.perf_counter() - t)
+    nb.set_num_threads(1)
+    return 24.0 * n / np.median(times) / 1e9
+
+
+def block(n_particles: int, material: str) -> dict:
+    """A square block of about n particles, pulled at its top edge (so inelastic springs do work)."""
+    side = max(2, int(round(np.sqrt(n_particles))))
+    D = 0.01
+    return {"materials": {"m": MATERIALS[material]},
+            "bodies": {"b": {"size": [side * D, side * D], "spacing": D, "thickness": 0.01, "material": "m"}},
+            "solver": {"t_end": 1.0}}
+
+
+KERNELS = ("structured", "bond_list")
+
+
+def layout_bytes(model) -> dict[str, float]:
+    """Bytes per bond of the kernel in use (`model.kernel`) for one step without stored stresses:
+    `model` = model data read (bond-list arrays, or slot codes, bond indices where a law has state,
+    per-site c and per-offset constants), `state` = spring state read and written back, `scratch` =
+    written and read again in the step (the structured two-pass force buffer, the bond list's
+    cross-chunk scatter buffer; for a step without stored stresses), `particle` = U read and F read and written (72 B a particle; the
+    structured gather form also copies U into rows, +48 B), all over the bonds of the model."""
+    nb_ = max(model.bonds.n, 1)
+    n = model.particles.n
+    state = sum(g.st.nbytes for g in model.groups)
+    if model.kernel == "structured":
+        from particle.pm.grid import model_bytes_per_bond
+        data = sum(model_bytes_per_bond(model.grid, gg, g.n, g.law.n_state) * g.n
+                   for g, gg in zip(model.groups, model.grid_groups))
+        scratch = sum(24.0 * model.grid.half * model.grid.sites for g in model.groups if g.law.n_state)
+        particle = (72.0 + (48.0 if any(g.law.n_state == 0 for g in model.groups) else 0.0)) * n
+    else:
+        data = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes for g in model.groups)
+        scratch = sum(g.cross.nbytes for g in model.groups)
+        particle = 72.0 * n
+    return {"model": data / nb_, "state": state / nb_, "scratch": scratch / nb_, "particle": particle / nb_}
+
+
+def kernel_rate(n_particles: int, material: str, repeats: int, kernel: str = "structured") -> list[dict]:
+    """Bond-kernel time of one force call on a stretched block with `kernel` ("structured" or
+    "bond_list"), on 1 and 2 threads alternately (so that drift of the machine hits both alike): medians
+    over `repeats`, for the steps without records (stresses not stored) and for recorded steps; the
+    speed-up is the median of the paired ratios. Bytes per bond from `layout_bytes`."""
+    t0 = time.perf_counter()
+    model = build_model(parse_scene(block(n_particles, material)))
+    model.use_kernel(kernel)
+    setup = time.perf_counter() - t0
+    n = model.particles.n
+    x = model.particles.x
+    U = np.zeros((n, 3))
+    strain = {"elastic": 1e-4, "elastoplastic": 3e-3, "softening": 3e-4}[material]
+    U[:, 1] = strain * (x[:, 1] - x[:, 1].min())           # uniaxial stretch: plastic / softening springs work
+    U[:, 0] = 1e-5 * np.sin(x[:, 0] * 300.0)
+    F = np.zeros_like(U)
+
+    def timed(store: bool) -> float:
+        F.fill(0.0)
+        t = time.perf_counter()
+        model.internal_forces(U, F, store=store)
+        return time.perf_counter() - t
+    times = {(th, st): [] for th in (1, 2) for st in (False, True)}
+    for threads in (1, 2):                                  # compile and warm both paths
+        model.set_threads(threads)
+        timed(False), timed(True)
+    for _ in range(repeats):
+        for threads in (1, 2):
+            model.set_threads(threads)
+            for store in (False, True):
+                times[threads, store].append(timed(store))
+    model.set_threads(1)
+    ratio = float(np.median(np.array(times[1, False]) / np.array(times[2, False])))
+    size = layout_bytes(model)
+    rows = []
+    for threads in (1, 2):
+        per_step = float(np.median(times[threads, False]))
+        rows.append({"kernel": model.kernel, "material": material, "threads": threads, "particles": n,
+                     "bonds": model.bonds.n, "setup_s": setup, "us_per_step": 1e6 * per_step,
+                     "us_per_recorded_step": 1e6 * float(np.median(times[threads, True])),
+                     "bond_updates_per_s": model.bonds.n / per_step,
+                     "speedup_2_threads": ratio if threads == 2 else 1.0,
+                     "bytes_per_bond": size["model"], "state_bytes_per_bond": size["state"],
+                     "scratch_bytes_per_bond": size["scratch"], "particle_bytes_per_bond": size["particle"],
+                     "peak_rss_mb": peak_memory_mb()})
+    return rows
+
+
+def bytes_moved(df: pd.DataFrame) -> pd.Series:
+    """DRAM traffic model of one bond update [B], each array touched once per call: model data read,
+    state read and written back, scratch written and read back, the particles' share."""
+    return (df["bytes_per_bond"] + 2 * df["state_bytes_per_bond"] + 2 * df["scratch_bytes_per_bond"]
+            + df["particle_bytes_per_bond"])

@@ -1,0 +1,177 @@
+"""The benchmark's targets table, its tables (CSV + Markdown), figure and README."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from particle.core.output import atomic_write_text
+from .kernels import LARGE
+from .t1 import SPEEDUP_TARGET, equal_accuracy_speedup
+
+TARGETS = {      # the issue's table: (measure, target, comparison)
+    "elastic_rate": ("elastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 2.5e8, ">="),
+    "plastic_rate": ("elasto-plastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 1e8, ">="),
+    "elastic_bytes": ("bytes per bond, elastic (model data) [B]", 16.0, "<="),
+    "two_threads": ("two threads against one, elastic, >= 1e5 particles [x]", 1.3, ">="),
+    "t1_warm": ("T1 800 particles, 40 ms, every output file, warm process [s]", 0.15, "<="),
+    "t1_fresh": ("T1 in a fresh process, numba cache warm [s]", 1.0, "<="),
+    "big_setup": ("large scene set-up, its stable time step included [s]", 30.0, "<="),
+    "big_memory": ("large scene peak resident memory [MB]", 6000.0, "<="),
+    "equal_accuracy": ("T1 at equal accuracy: FEM / PM wall time, smallest over the tolerances the PM reaches [x]",
+                       SPEEDUP_TARGET, ">="),
+    "sweep": ("full studies run all on 2 cores [min]: the run times the studies' tables record / 2 (an estimate, "
+              "not timed here)", 10.0, "<="),
+}
+
+
+def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd.DataFrame | None = None,
+                  sweep: dict | None = None) -> pd.DataFrame:
+    """Measured against target, per kernel layout where the measure depends on it."""
+    rows = []
+    big_rows = df["particles"] >= LARGE
+    large = df[big_rows] if big_rows.any() else df[df["particles"] == df["particles"].max()]   # tiny test runs
+
+    def add(key, value, kernel="-", note=""):
+        measure, target, op = TARGETS[key]
+        ok = (value >= target) if op == ">=" else (value <= target)
+        rows.append({"measure": measure, "kernel": kernel, "measured": value, "target": f"{op} {target:g}",
+                     "met": bool(ok) if np.isfinite(value) else False, "particles": note})
+    for kernel, g in large.groupby("kernel", sort=False):
+        one = g[g["threads"] == 1]
+        n = f"{int(g['particles'].max())}"
+        for key, mat in (("elastic_rate", "elastic"), ("plastic_rate", "elastoplastic")):
+            v = one.loc[one["material"] == mat, "bond_updates_per_s"]
+            if len(v):
+                add(key, float(v.min()), kernel, n)
+        v = one.loc[one["material"] == "elastic", "bytes_per_bond"]
+        if len(v):
+            add("elastic_bytes", float(v.max()), kernel, n)
+        v = g.loc[(g["material"] == "elastic") & (g["threads"] == 2), "speedup_2_threads"]
+        if len(v):
+            add("two_threads", float(v.min()), kernel, n)
+    if t1 is not None:
+        add("t1_warm", t1["total_s"], t1["kernel"], "800")
+        add("t1_fresh", t1["process_warm_cache_s"], t1["kernel"], "800")
+    if big is not None:
+        add("big_setup", big["setup_s"], big["kernel"], str(big["particles"]))
+        add("big_memory", big["peak_rss_mb"], big["kernel"], str(big["particles"]))
+    if ratio is not None:
+        add("equal_accuracy", equal_accuracy_speedup(ratio), "-", "T1")
+    if sweep is not None and sweep["runs"]:
+        add("sweep", sweep["two_jobs_min"], "-", f"{sweep['runs']} runs")
+    return pd.DataFrame(rows)
+
+
+def _write_table(df: pd.DataFrame, stem: Path) -> None:
+    """stem.csv (full precision) and stem.md (4 significant digits), each written atomically."""
+    cols = list(df.columns)
+    fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    atomic_write_text(stem.with_suffix(".csv"), df.to_csv(index=False))
+    atomic_write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
+
+
+def _figure(df: pd.DataFrame, path: Path) -> None:
+    from studies.engine.report import plt, save_figure  # imported here: the fresh-process runs need no matplotlib
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for (kernel, material, threads), g in df.groupby(["kernel", "material", "threads"]):
+        ax.loglog(g["particles"], g["bond_updates_per_s"], "o-" if threads == 1 else "s--",
+                  label=f"{kernel} {material}, {threads} thread{'s' if threads > 1 else ''}")
+    ax.axhline(TARGETS["elastic_rate"][1], ls="--", c="gray", lw=0.8, label="target elastic 2.5e8/s")
+    ax.set_xlabel("particles")
+    ax.set_ylabel("bond updates per second")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float, bw2: float, t1: dict | None,
+            big: dict | None, load: list[str], path: Path, command: str = "python -m studies.bench",
+            code: str = "unknown", sweep: dict | None = None) -> None:
+    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
+    text = [
+        "# Performance", "",
+        f"Run as `{command}` on code {code}. Load average when the run started: {' '.join(load)} (the numbers mean something only on a quiet "
+        f"machine). STREAM triad in the same run: {bw:.2f} GB/s on one thread, {bw2:.2f} GB/s on two "
+        f"({bw2 / bw:.2f}x).", "",
+        "## Measured against target (targets.csv)", "",
+        "| measure | kernel | particles | measured | target | met |", "|---|---|---|---|---|---|",
+    ]
+    text += [f"| {r['measure']} | {r['kernel']} | {r['particles']} | {fmt(r['measured'])} | {r['target']} | "
+             f"{'yes' if r['met'] else 'no'} |" for _, r in targets.iterrows()]
+    text += ["", "## Bond kernel (table.csv)", "",
+             "Structured: the bonds as fixed lattice offsets (`particle/pm/grid.py`, `particle/pm/grid_kernel.py`); "
+             "bond list: index arrays per bond (`particle/pm/kernels.py`). `bytes_per_bond` is the model data a step "
+             "reads per bond; `bytes_moved_per_bond` adds the spring state (read and written), scratch buffers "
+             "(written and read) and the particles' U and F; `bandwidth_fraction` = rate x bytes moved / triad.", "",
+             "| kernel | material | threads | particles | bond updates/s | B/bond model | B/bond moved | of triad | 2 threads |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for _, r in df.iterrows():
+        text.append(f"| {r['kernel']} | {r['material']} | {r['threads']} | {r['particles']} | {r['bond_updates_per_s']:.3g} "
+                    f"| {r['bytes_per_bond']:.1f} | {r['bytes_moved_per_bond']:.1f} | {100 * r['bandwidth_fraction']:.0f} % "
+                    f"| {r['speedup_2_threads']:.2f}x |")
+    if t1 is not None:
+        text += ["", "## T1, 800 particles, 40 ms, every output file", "",
+                 f"- Median total wall time in a warm process ({t1['kernel']} kernel): {t1['total_s']:.3f} s "
+                 f"({t1['steps']} steps; set-up {t1['setup_s']:.3f} s, time loop {t1['loop_s']:.3f} s); writing "
+                 f"the history and the VTU frames {100 * t1['writing_share']:.1f} %, with the probe records "
+                 f"{100 * t1['output_share']:.1f} %.",
+                 f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with numba's on-disk cache "
+                 f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one."]
+    if big is not None:
+        text += ["", f"A {big['particles']}-particle elastic block ({big['bonds']} bonds, {big['kernel']} kernel) in a "
+                 f"fresh process: set-up {big['setup_s']:.1f} s (the model {big['model_s']:.1f} s, its stable time "
+                 f"step {big['time_step_s']:.1f} s), {big['steps']} steps in {big['run_s']:.2f} s, "
+                 f"peak resident memory {big['peak_rss_mb']:.0f} MB."]
+    if sweep is not None and sweep["runs"]:
+        text += ["", f"The full `python -m studies run all` sweep is not timed here (it takes hours). The studies' own "
+                 f"tables record {sweep['runs']} runs of {sweep['sum_s'] / 3600:.2f} h in all "
+                 f"({len(sweep['tables'])} tables, each timed by its study's last run on the code of that day): "
+                 f"{sweep['two_jobs_min']:.0f} min on 2 cores at perfect balance. A run that two studies share is "
+                 "counted in each, so this may overstate the sweep, by at most 2x if every run were shared; the "
+                 "FEM reference meshes without a table row are not counted."]
+    if ratio is not None:
+        text += ["", "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
+                 "Every run in a fresh process after a warm-up run; wall time around the whole simulate call, the "
+                 "set-up counted once for every solver. Reference: the converged FEM "
+                 "(equal_accuracy_reference.csv):", ""]
+        for _, r in refs.iterrows():
+            text.append(f"- {r['case']}: {r['reference']}, peak {r['peak_mm']:.4f} mm, numerical uncertainty "
+                        f"{r['uncertainty_pct']:.3g} % ({r['uncertainty_rule']}, quad2 h = {r['grids_mm']} mm)"
+                        + (f"; the Timoshenko series gives {r['series_peak_mm']:.4f} mm, the converged 2D continuum "
+                           f"differs from the beam theory by {r['reference_minus_series_pct']:+.3f} % (model form)"
+                           if np.isfinite(r["series_peak_mm"]) else ""))
+        either = ratio[ratio["pm_variant"] == "either"]
+        pm_reached = either[either["judged"] & either["reached_by"].isin(("both", "PM only"))]
+        short = pm_reached[pm_reached["fem_over_pm"] < SPEEDUP_TARGET]
+        one = either[either["reached_by"].isin(("PM only", "FEM only"))]
+        text += ["", f"**Verdict: the particle method is at least {SPEEDUP_TARGET:g}x faster than the FEM at every judged "
+                 f"tolerance it reaches: {'no' if len(short) else 'yes'}.**"
+                 + (" Short of it: " + "; ".join(f"{r['case']} {r['tolerance_pct']:g} % ({r['fem_over_pm']:.2f}x)"
+                                                 for _, r in short.iterrows()) + "." if len(short) else "")
+                 + (" Reached by one method only: " + "; ".join(f"{r['case']} {r['tolerance_pct']:g} % ({r['reached_by']})"
+                                                               for _, r in one.iterrows()) + "." if len(one) else
+                    " Every tolerance is reached by both methods or by neither.")]
+        text += ["", f"Cheapest run of each method within each tolerance, the particle method printed or corrected, any "
+                 f"D (equal_accuracy_ratio.csv; target FEM / PM >= {SPEEDUP_TARGET:g} at every tolerance the PM "
+                 f"reaches; `judged` only above 3 x the reference's uncertainty):", "",
+                 "| case | tolerance [%] | cheapest PM | PM [s] | cheapest FEM | FEM [s] | FEM / PM | reached by |",
+                 "|---|--:|---|--:|---|--:|--:|---|"]
+        text += [f"| {r['case']} | {r['tolerance_pct']:g} | {r['cheapest_pm']} | {fmt(r['pm_s'])} | "
+                 f"{r['cheapest_fem']} | {fmt(r['fem_s'])} | {fmt(r['fem_over_pm'])} | {r['reached_by']}"
+                 f"{'' if r['judged'] else ' (not judged)'} |" for _, r in either.iterrows()]
+        text += ["", "All runs (equal_accuracy.csv; error against the reference, and for the elastic case against "
+                 "the series):", ""]
+        for _, r in eq.iterrows():
+            text.append(f"- {r['case']} {r['method']} {r['variant']} {r['element']} D = {1e3 * r['spacing_m']:g} mm: "
+                        f"peak {r['peak_mm']:.4f} mm ({r['error_pct']:+.3f} %"
+                        + (f"; {r['series_error_pct']:+.3f} % against the series" if np.isfinite(r["series_error_pct"])
+                           else "") + f"), {r['wall_s']:.2f} s, {r['steps']} steps")
+    text += ["", "Tables: targets, table (kernel), equal_accuracy, equal_accuracy_reference, equal_accuracy_ratio, "
+             "as .csv and .md; runs.json; figure throughput.png.",
+             "Regenerate: `python -m studies.bench` (`--quick`, `--sizes`, `--big`, `--no-accuracy`, `--no-t1`)."]
+    atomic_write_text(path, "\n".join(text) + "\n")

@@ -1,0 +1,189 @@
+"""Report writers: tables (CSV + Markdown), time-history figures, per-study README and the index.
+
+Every file is written atomically (a temporary file beside it, then a rename): an interrupted or
+concurrent run leaves the old file or the new one, never a part that looks complete."""
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from particle.core.output import atomic_write_bytes, atomic_write_text  # noqa: E402
+
+REF_STYLES = {"Euler-Bernoulli": dict(color="0.55", ls="--", lw=1.2), "Timoshenko": dict(color="k", ls=":", lw=1.6),
+              "FEM": dict(color="k", ls="-.", lw=1.2)}
+
+
+def fmt(v) -> str:
+    """A number for tables and generated text: about four significant digits, no exponent for |v| >= 1e-3."""
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(v):
+            return "n/a"
+        a = abs(v)
+        if a == 0 or a >= 1000:
+            return f"{v:.0f}"
+        if a < 1e-3:
+            return f"{v:.3g}"
+        return f"{v:.{max(0, 3 - math.floor(math.log10(a)))}f}"
+    return str(v)
+
+
+def signed(v: float) -> str:
+    """A signed percentage for generated text, e.g. '+1.28 %'."""
+    return f"{v:+.2f} %"
+
+
+def to_markdown(df: pd.DataFrame) -> str:
+    """A GitHub pipe table (no dependency on `tabulate`)."""
+    head = "| " + " | ".join(map(str, df.columns)) + " |"
+    rule = "|" + "|".join("--:" if pd.api.types.is_numeric_dtype(df[c]) else "---" for c in df.columns) + "|"
+    rows = ["| " + " | ".join(fmt(v) for v in r) + " |" for r in df.itertuples(index=False)]
+    return "\n".join([head, rule, *rows]) + "\n"
+
+
+def write_table(df: pd.DataFrame, out: Path, name: str = "table") -> None:
+    """out/<name>.csv (full precision) and out/<name>.md."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / f"{name}.csv", df.to_csv(index=False))
+    atomic_write_text(out / f"{name}.md", to_markdown(df))
+
+
+def history_figure(panels: Sequence[tuple[str, Sequence[dict]]], path: Path, ylabel: str = "displacement [mm]",
+                   xlabel: str = "time [ms]", scale: tuple[float, float] = (1e3, 1e3), ncols: int | None = None) -> None:
+    """Panels in rows of `ncols` (default: one row); each curve a dict(t=, y=, label=, **plot kwargs), SI in,
+    scaled by `scale` (x, y)."""
+    ncols = ncols or len(panels)
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.8 * nrows), squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.axis("off")
+    for ax, (title, curves) in zip(axes.flat, panels):
+        for c in curves:
+            c = dict(c)
+            t, y = thin(np.asarray(c.pop("t")), np.asarray(c.pop("y")))
+            ax.plot(scale[0] * t, scale[1] * y, **c)
+        ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    save(fig, path)
+
+
+def thin(t: np.ndarray, y: np.ndarray, buckets: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """A long curve for drawing: per bucket of consecutive samples its smallest and largest value, in
+    order, with the first and last sample (so every peak and trough stays where it is; a panel is about
+    600 pixels wide). Curves of up to 2 `buckets` samples are returned as they are."""
+    n = len(y)
+    if y.ndim != 1 or len(t) != n or n <= 2 * buckets:
+        return t, y
+    size = -(-n // buckets)
+    m = n // size * size
+    start = np.arange(0, m, size)
+    blocks = y[:m].reshape(-1, size)
+    tail = np.array([m + y[m:].argmin(), m + y[m:].argmax()] if m < n else [], np.int64)   # the last, shorter bucket
+    keep = np.unique(np.concatenate([[0, n - 1], start + blocks.argmin(axis=1), start + blocks.argmax(axis=1), tail]))
+    return t[keep], y[keep]
+
+
+def save(fig, path: Path) -> None:
+    """Lay out, write (`save_figure`) and close a figure."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def save_figure(fig, path: Path, dpi: int = 120) -> None:
+    """Render the figure in memory in the format of path's suffix, write it atomically, close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def reference_curves(refs: Iterable) -> list[dict]:
+    """Curves of series / FEM references (objects with name, t, y) in their fixed styles."""
+    return [dict(t=r.t, y=r.y, label=r.name, **REF_STYLES.get(r.name.split(" ")[0], REF_STYLES["FEM"])) for r in refs]
+
+
+def write_readme(out: Path, name: str, title: str, finding: str, quick: bool, tables: Sequence[str] = ("table",),
+                 figures: Sequence[str] = (), commands: Sequence[str] = (), notes: Sequence[str] = (),
+                 headline: str | None = None) -> None:
+    """out/README.md (finding, tables, figures, regeneration commands) and out/headline.json for the index."""
+    sweep = "the quick sweep" if quick else "the full sweep"
+    lines = [f"# {title}", "", f"*Generated by `python -m studies run {name}{' --quick' if quick else ''}` ({sweep}); "
+             "every number below is computed from the table.*", "", "## Finding", "", finding, ""]
+    for n in notes:
+        lines += [n, ""]
+    for t in tables:
+        lines += [f"## Table `{t}.csv`", "", (out / f"{t}.md").read_text()]
+    if figures:
+        lines += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
+    if commands:
+        lines += ["## Representative runs (ParaView)", "", "Written by the study under `runs/`; the same run by hand:", "",
+                  "```bash", *commands, "```", ""]
+    atomic_write_text(out / "README.md", "\n".join(lines))
+    atomic_write_text(out / "headline.json", json.dumps(
+        {"name": name, "title": title, "status": "done", "quick": quick, "headline": headline or finding}, indent=2) + "\n")
+
+
+def write_contradictions(out: Path, items: Sequence[tuple[str, str, str]]) -> None:
+    """out/contradictions.json: the paper's claims this study does not reproduce, as (claim, evidence,
+    explanation) with the numbers already in; collected into the index by `write_index`."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "contradictions.json", json.dumps(
+        [{"claim": c, "evidence": e, "explanation": x} for c, e, x in items], indent=2) + "\n")
+
+
+def write_skipped(out: Path, name: str, title: str, reason: str) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "README.md", f"# {title}\n\nSkipped: {reason}.\n")
+    atomic_write_text(out / "headline.json", json.dumps(
+        {"name": name, "title": title, "status": "skipped", "headline": f"skipped: {reason}"}, indent=2) + "\n")
+
+
+def _contradictions(root: Path, names: Sequence[str]) -> list[str]:
+    """The index section listing every claim of the paper we do not reproduce (from contradictions.json)."""
+    rows = []
+    for n in names:
+        path = root / n / "contradictions.json"
+        if path.is_file():
+            rows += [(n, c) for c in json.loads(path.read_text())]
+    if not rows:
+        return []
+    lines = ["## Contradictions with the paper", "",
+             "Every claim of the paper that we do not reproduce, with our evidence and the study that shows it "
+             "(generated from each study's `contradictions.json`).", "",
+             "| paper's claim | our evidence | explanation | study |", "|---|---|---|---|"]
+    cell = lambda v: str(v).replace("|", "/").replace("\n", " ")
+    lines += [f"| {cell(c['claim'])} | {cell(c['evidence'])} | {cell(c['explanation'])} | [{n}]({n}/README.md) |"
+              for n, c in rows]
+    return lines + [""]
+
+
+def write_index(root: Path, names: Sequence[str]) -> None:
+    """reports/README.md: one entry per study with its headline numbers."""
+    lines = ["# Studies", "", "*Generated by `python -m studies`; regenerate everything with "
+             "`python -m studies run all` (add `--quick` for the reduced sweep, `report` to rebuild from the cache).*", ""]
+    for n in names:
+        path = root / n / "headline.json"
+        if not path.is_file():
+            lines += [f"## {n}", "", "not run yet: `python -m studies run " + n + "`", ""]
+            continue
+        h = json.loads(path.read_text())
+        sweep = " (quick sweep)" if h.get("quick") else ""
+        lines += [f"## [{h['title']}]({n}/README.md){sweep}", "", h["headline"], ""]
+    lines += _contradictions(root, names)
+    root.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(root / "README.md", "\n".join(lines))

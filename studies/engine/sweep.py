@@ -1,0 +1,137 @@
+"""The result cache and the sweep: every uncached case of every study to the executor in one batch, each
+result cached as `runs/cache/<key>/` (history.csv, summary.json, case.json) by the calling process."""
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from particle.core.output import atomic_write_text, read_history, write_history, write_summary
+from particle.core.scene import Scene, parse_scene
+from .cases import Case, CaseResult, Results, Skipped, cache_key, code_version, runs_root
+from .executors import simulate_raw
+
+
+def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool, side_by_side: int = 1
+                ) -> CaseResult | None:
+    """The cached result, if any; `isolated` accepts only entries run isolated, at most `side_by_side`
+    at once."""
+    meta_path = entry / "case.json"
+    if not meta_path.is_file():
+        return None
+    meta = json.loads(meta_path.read_text())
+    if isolated and (not meta.get("isolated") or meta.get("side_by_side", 1) > side_by_side):
+        return None
+    summary = json.loads((entry / "summary.json").read_text())
+    if summary.get("status") == "interrupted":            # never a result: the run is to be redone
+        return None
+    return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key, meta.get("side_by_side", 1))
+
+
+def _timed(entry: Path) -> bool:
+    """Whether a cache entry holds an isolated (timed) run."""
+    meta = entry / "case.json"
+    return meta.is_file() and bool(json.loads(meta.read_text()).get("isolated"))
+
+
+def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor) -> None:
+    entry.mkdir(parents=True, exist_ok=True)
+    write_history(entry / "history.csv", out["t"], out["columns"], out["units"])
+    write_summary(entry / "summary.json", out["summary"])
+    atomic_write_text(entry / "case.json", json.dumps(
+        {"name": case.name, "scene": case.scene, "overrides": list(case.overrides), "isolated": isolated,
+         "side_by_side": getattr(executor, "at_once", 1) if isolated else 1, "executor": executor.label},
+        indent=2) + "\n")
+
+
+def _frames_ok(frames_dir: Path, key: str) -> bool:
+    marker = frames_dir / "case_key.txt"
+    return (frames_dir / "frames.pvd").is_file() and marker.is_file() and marker.read_text().strip() == key
+
+
+def run_cases(study: str, cases: Sequence[Case], executor, isolated: bool = False,
+              progress: bool = True, log: Callable[[str], None] | None = None) -> Results:
+    """Results of every case by name: from the cache, else run on `executor` and cached.
+
+    `isolated` (honest timing) accepts only cache entries that were themselves run isolated, with at
+    most as many cases at once as the executor runs.
+    Optional cases that fail, and cases the executor could not run, map to None with a message.
+    """
+    out: dict[str, Results] = {}
+    run_sweep([(study, cases)], executor, lambda name, results: out.setdefault(name, results), isolated, progress,
+              log)
+    return out[study]
+
+
+def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: Callable[[str, Results], Any],
+              isolated: bool = False, progress: bool = True, log: Callable[[str], None] | None = None) -> None:
+    """`run_cases` for several studies at once: every uncached case of every study goes to the executor
+    in one batch (a run that several studies need runs once), so that no worker waits for a study's
+    last case; on_done(study, results) as soon as a study's cases are all in, in the order they finish."""
+    log = log or (lambda s: print(s, flush=True))
+    version = code_version()
+    cache = runs_root() / "cache"
+    side = getattr(executor, "at_once", 1)
+    results: dict[str, dict] = {}
+    waiting: dict[tuple, list[tuple[str, Case, Scene, str, Path | None]]] = {}
+    for study, cases in studies:
+        results[study] = {}
+        for case in cases:
+            scene = parse_scene(case.raw())
+            key = cache_key(scene, version)
+            frames_dir = runs_root() / study / case.name if case.frames else None
+            hit = _read_cache(cache / key, case, scene, key, isolated, side)
+            for old in getattr(executor, "versions", ()) if hit is None else ():
+                old_key = cache_key(scene, old)
+                hit = _read_cache(cache / old_key, case, scene, old_key, isolated, side)
+                if hit is not None:
+                    break
+            if hit is not None and (frames_dir is None or _frames_ok(frames_dir, key)):
+                results[study][case.name] = hit
+                log(f"[{len(results[study])}/{len(cases)}] {study}/{case.name}: cached ({hit.cost_s:.1f} s when run)")
+            else:
+                waiting.setdefault(key, []).append((study, case, scene, key, frames_dir))
+    order = {study: cases for study, cases in studies}
+    pending = {study: sum(1 for w in waiting.values() for x in w if x[0] == study) for study in order}
+
+    def finish(study: str) -> None:
+        on_done(study, {c.name: results[study].get(c.name) for c in order[study]})
+
+    for study in order:
+        if pending[study] == 0:
+            finish(study)
+    todo = sorted(waiting.values(),               # the FEM's runs (the longest of a sweep) first: no lone tail
+                  key=lambda w: w[0][2].raw.get("solver", {}).get("method", "pm") != "fem")
+    frames = [next((x[4] for x in w if x[4] is not None), None) for w in todo]    # one run writes the frames
+    tasks = [(w[0][1].name, simulate_raw, (w[0][2].raw, str(fd) if fd else None, progress, isolated))
+             for w, fd in zip(todo, frames)]
+    t0 = time.perf_counter()
+    for i, out in executor.map(tasks):
+        written = False
+        for study, case, scene, key, frames_dir in todo[i]:
+            head = f"[{len(results[study]) + 1}/{len(order[study])}] {study}/{case.name}"
+            if isinstance(out, BaseException):
+                if not (case.optional or isinstance(out, Skipped)):
+                    raise RuntimeError(f"{head} failed: {out!r}") from out
+                results[study][case.name] = None
+                log(f"{head}: skipped ({type(out).__name__}: {out})")
+            else:
+                if out["summary"].get("status") == "interrupted":
+                    raise SystemExit(f"{head}: interrupted, not cached; rerun the study to continue")
+                if not written and (isolated or not _timed(cache / key)):
+                    _write_cache(cache / key, case, out, isolated, executor)    # an isolated (timed) entry stays
+                    written = True
+                if frames_dir is not None:
+                    if frames_dir != frames[i]:           # another study's folder for the same run: a copy
+                        shutil.copytree(frames[i], frames_dir, dirs_exist_ok=True)
+                    atomic_write_text(frames_dir / "case_key.txt", key + "\n")
+                res = _read_cache(cache / key, case, scene, key, False)
+                results[study][case.name] = res
+                s = res.summary
+                log(f"{head}: {s['status']}, {s.get('steps', '?')} steps, {res.cost_s:.1f} s "
+                    f"(elapsed {time.perf_counter() - t0:.0f} s)")
+            pending[study] -= 1
+            if pending[study] == 0:
+                finish(study)
