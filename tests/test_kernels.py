@@ -66,11 +66,11 @@ def test_plain_lanczos_bounds_the_arpack_omega_max_from_above_closely():
     from particle.pm import timestep
     m = build_model(parse_scene(block_scene(nx=60, ny=40, solver={"beta": 4.0},
                                             symmetry={"s": {"axis": "x", "at": 0.6}})))
-    exact = timestep.omega_max(m)
+    exact = np.sqrt(timestep.eigen_estimate(m, tol=1e-12))
     saved = timestep.LANCZOS_DOFS
     try:
         timestep.LANCZOS_DOFS = 0
-        upper = timestep.omega_max(m)
+        upper = np.sqrt(timestep.eigen_estimate(m))
     finally:
         timestep.LANCZOS_DOFS = saved
     assert exact <= upper <= exact * (1 + 1e-3)
