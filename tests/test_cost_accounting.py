@@ -46,8 +46,9 @@ def test_equal_accuracy_ratios_per_pm_variant():
             ("pm", "corrected", "-", 0.04, 0.8, 0.1), ("pm", "corrected", "-", 0.02, 0.2, 0.5),
             ("fem", "-", "quad1", 0.04, 0.6, 1.0), ("fem", "-", "quad2", 0.04, 0.05, 3.0)]
     runs = pd.DataFrame([{"case": "elastic", "method": m, "variant": v, "element": e, "spacing_m": s, "error_pct": err,
-                          "wall_s": w} for m, v, e, s, err, w in rows])
+                          "cpu_s": w, "wall_s": 2 * w} for m, v, e, s, err, w in rows])
     r = equal_accuracy_ratios(runs, tolerances={"elastic": (1.0, 0.5)}).set_index(["pm_variant", "tolerance_pct"])
+    assert (r["fem_over_pm_wall"].dropna() == r["fem_over_pm"].dropna()).all()      # both clocks beside
     assert r.loc[("as printed", 1.0), "cheapest_pm"] == "D = 20 mm" and r.loc[("as printed", 1.0), "pm_s"] == 0.5
     assert r.loc[("corrected", 1.0), "cheapest_pm"] == "D = 40 mm" and r.loc[("corrected", 1.0), "pm_s"] == 0.1
     assert r.loc[("corrected", 1.0), "cheapest_fem"] == "quad1 h = 40 mm"
@@ -68,7 +69,7 @@ def test_the_equal_accuracy_verdict_is_the_worst_judged_tolerance_the_pm_reaches
     rows = [("pm", "as printed", "-", 0.04, 2.0, 0.1), ("pm", "corrected", "-", 0.02, 0.15, 0.5),
             ("fem", "-", "quad1", 0.04, 1.2, 1.0), ("fem", "-", "quad2", 0.04, 0.3, 2.0)]
     runs = pd.DataFrame([{"case": "elastic", "method": m, "variant": v, "element": e, "spacing_m": s, "error_pct": err,
-                          "wall_s": w} for m, v, e, s, err, w in rows])
+                          "cpu_s": w, "wall_s": w} for m, v, e, s, err, w in rows])
     refs = pd.DataFrame({"case": ["elastic"], "uncertainty_pct": [0.01]})
     r = equal_accuracy_ratios(runs, refs, {"elastic": (3.0, 1.0, 0.2, 0.02)})
     either = r[r["pm_variant"] == "either"].set_index("tolerance_pct")
@@ -88,12 +89,12 @@ def test_equal_accuracy_judges_every_run_against_the_finest_fem_and_keeps_the_se
 
     def fake(scene_file, method, spacing, element="quad2", extra=()):
         calls.append((scene_file, method, spacing, element, extra))
-        return peaks.get((method, spacing, element), 0.0342 if extra else 0.0345), 1.0 + spacing, 100
+        return peaks.get((method, spacing, element), 0.0342 if extra else 0.0345), 1.0 + spacing, 0.9 + spacing, 100
     runs, refs, ratio = bench.t1_equal_accuracy(True, run=fake)
     assert list(refs["case"]) == ["elastic", "J2"] and refs["peak_mm"].tolist() == pytest.approx([34.10, 34.10])
     assert refs["uncertainty_pct"].iloc[0] == pytest.approx(3 * 100 * 0.0001 / 0.0341)     # 3 x the two-grid spread
-    # each reference grid runs once per case; the coarse one is a candidate as well, the finest is not
-    assert sum(c[1:4] == ("fem", 0.04, "quad2") for c in calls) == 2
+    # each reference grid runs once per case and round; the coarse one is a candidate as well, the finest is not
+    assert sum(c[1:4] == ("fem", 0.04, "quad2") for c in calls) == 2 * bench.REPEATS
     assert not ((runs["element"] == "quad2") & (runs["spacing_m"] == 0.02)).any()
     el = runs[runs["case"] == "elastic"].set_index(["method", "variant", "spacing_m"])
     assert el.loc[("pm", "corrected", 0.04), "error_pct"] == pytest.approx(100 * (0.0342 / 0.0341 - 1))

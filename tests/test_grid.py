@@ -127,7 +127,8 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
 
     from studies.bench import __main__ as bench
     from studies.bench import t1
-    fake = lambda scene_file, method, spacing, element="quad2", extra=(): (0.034 + spacing / 100, 10 * spacing, 10)
+    fake = lambda scene_file, method, spacing, element="quad2", extra=(): (0.034 + spacing / 100, 10 * spacing,
+                                                                          9 * spacing, 10)
     monkeypatch.setattr(t1, "_fresh_t1_run", fake)
     reports = tmp_path / "reports"
     for study, (a, b) in (("beta", (30, 90)), ("performance", (999, 999))):   # the benchmark's own rows excepted

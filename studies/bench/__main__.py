@@ -5,7 +5,9 @@ set-up and steps, T1's cost, and T1 against the FEM reference at equal accuracy,
     python -m studies.bench [--quick] [--sizes 1e3,1e5] [--big N] [--no-accuracy] [--out reports/performance]
 
 Writes targets.csv/.md, table.csv/.md, equal_accuracy*.csv/.md, runs.json, throughput.png and README.md.
-Run it on a quiet machine: the load average at the start is written beside the numbers.
+Every timed figure in CPU time (rates per CPU-second) and in wall time, medians over at least
+clock.REPEATS interleaved repeats; the load average before and after the run is written beside them.
+Run it on a quiet machine: wall times (and the two-thread speed-up) mean something only there.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from particle.core.output import atomic_write_text
+from .clock import REPEATS, load_average, median, run_child
 from .kernels import KERNELS, MATERIALS, bytes_moved, kernel_rate, stream_triad
 from .large import million_steps, recorded_sweep
 from .paths import ROOT
@@ -31,9 +34,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="sizes up to 1e5 particles, fewer steps")
     ap.add_argument("--sizes", default=None, help="comma-separated particle counts of the kernel rows "
                     "(default 1e3, 1e4, 1e5 and, without --quick, 1e6)")
-    ap.add_argument("--repeats", type=int, default=None, help="timed calls per kernel row (default 41; 11 at 1e6)")
+    ap.add_argument("--repeats", type=int, default=None, help="timed calls per kernel row (default 41; 11 at 1e6; "
+                    f"at least {REPEATS})")
     ap.add_argument("--big", type=int, default=None, help="particles of the large-scene run in a fresh process "
                     "(default 1e7, the target's size; 1e6 with --quick; 0 = skip)")
+    ap.add_argument("--big-repeats", type=int, default=REPEATS, help="fresh processes of the large-scene run "
+                    f"(medians; default {REPEATS})")
     ap.add_argument("--no-accuracy", action="store_true", help="skip T1 at equal accuracy against the FEM")
     ap.add_argument("--no-t1", action="store_true", help="skip the T1 timings")
     ap.add_argument("--triad-size", type=int, default=20_000_000, help="elements of each STREAM triad array")
@@ -52,12 +58,14 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else ["?"] * 3
+    load_before = load_average()
     git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
     code = git.stdout.strip() or "unknown"
-    print(f"load average before the run: {' '.join(load)}", file=sys.stderr)
-    bw, bw2 = stream_triad(1, args.triad_size), stream_triad(2, args.triad_size)
-    print(f"STREAM triad: {bw:.2f} GB/s (1 thread), {bw2:.2f} GB/s (2 threads)", file=sys.stderr)
+    print(f"load average before the run: {' '.join(load_before)}", file=sys.stderr)
+    triad = stream_triad(args.triad_size)
+    bw, bw2 = triad[1]["cpu_GBps"], triad[2]["cpu_GBps"]
+    print(f"STREAM triad: {bw:.2f} GB/s per CPU-second (1 thread), {bw2:.2f} on 2 threads; wall: "
+          f"{triad[1]['wall_GBps']:.2f}, {triad[2]['wall_GBps']:.2f} GB/s", file=sys.stderr)
     sizes = ([int(float(v)) for v in args.sizes.split(",")] if args.sizes else
              [1_000, 10_000, 100_000] + ([] if args.quick else [1_000_000]))
     rows = []
@@ -70,8 +78,9 @@ def main(argv: list[str] | None = None) -> int:
                 one, two = kernel_rate(n, material, reps, kernel)
                 rows += [one, two]
                 print(f"  {kernel:10s} {material:14s} {one['particles']:>8d} particles: {one['bond_updates_per_s']:.3g} "
-                      f"bond updates/s on 1 thread, {two['bond_updates_per_s']:.3g} on 2 "
-                      f"({two['speedup_2_threads']:.2f}x), {one['bytes_per_bond']:.1f} B/bond", file=sys.stderr)
+                      f"bond updates per CPU-second on 1 thread ({one['bond_updates_per_wall_s']:.3g} per wall "
+                      f"second), 2 threads {two['speedup_2_threads']:.2f}x in wall time, "
+                      f"{one['bytes_per_bond']:.1f} B/bond", file=sys.stderr)
     df = pd.DataFrame(rows)
     df["bytes_moved_per_bond"] = bytes_moved(df)
     df["bandwidth_fraction"] = (df["bond_updates_per_s"] * df["bytes_moved_per_bond"]
@@ -80,18 +89,20 @@ def main(argv: list[str] | None = None) -> int:
     _figure(df, out / "throughput.png")
     t1 = None if args.no_t1 else t1_timing()
     if t1 is not None:
-        print(f"  T1 800 particles with outputs: {t1['total_s']:.3f} s ({t1['kernel']}), fresh process "
-              f"{t1['process_warm_cache_s']:.2f} s", file=sys.stderr)
+        print(f"  T1 800 particles with outputs: {t1['total_s']:.3f} s CPU, {t1['total_wall_s']:.3f} s wall "
+              f"({t1['kernel']}), fresh process {t1['process_warm_cache_s']:.2f} s CPU", file=sys.stderr)
     big = None
     if args.big is None:
         args.big = 1_000_000 if args.quick else 10_000_000
     if args.big:
-        r = subprocess.run([sys.executable, "-m", "studies.bench", "--million", str(args.big)], capture_output=True,
-                           text=True, cwd=ROOT, check=True)
-        big = json.loads(r.stdout.strip().splitlines()[-1])
-        print(f"  {big['particles']} particles, {big['steps']} steps: set-up {big['setup_s']:.1f} s (model "
-              f"{big['model_s']:.1f} s, time step {big['time_step_s']:.1f} s), run "
-              f"{big['run_s']:.1f} s, peak {big['peak_rss_mb']:.0f} MB", file=sys.stderr)
+        runs = [json.loads(run_child([sys.executable, "-m", "studies.bench", "--million", str(args.big)],
+                                     cwd=ROOT)[0].stdout.strip().splitlines()[-1]) for _ in range(args.big_repeats)]
+        big = {k: (median([r[k] for r in runs]) if isinstance(v, float) else v) for k, v in runs[0].items()}
+        big["repeats"] = len(runs)
+        print(f"  {big['particles']} particles, {big['steps']} steps (medians of {len(runs)} processes): set-up "
+              f"{big['setup_s']:.1f} s CPU, {big['setup_wall_s']:.1f} s wall (model {big['model_s']:.1f} s, time "
+              f"step {big['time_step_s']:.2f} s CPU), run {big['run_s']:.1f} s CPU, peak {big['peak_rss_mb']:.0f} MB",
+              file=sys.stderr)
     eq = refs = ratio = None
     if not args.no_accuracy:
         eq, refs, ratio = t1_equal_accuracy(args.quick)
@@ -102,10 +113,13 @@ def main(argv: list[str] | None = None) -> int:
     targets = targets_table(df, t1, big, ratio, sweep)
     _write_table(targets, out / "targets")
     cli = list(argv if argv is not None else sys.argv[1:])
-    atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": cli,
-                                                     "load_average": load, "triad_GBps": [bw, bw2], "t1_800": t1,
-                                                     "large": big, "recorded_sweep": sweep}, indent=2) + "\n")
-    _readme(df, targets, eq, refs, ratio, bw, bw2, t1, big, load, out / "README.md",
+    load_after = load_average()
+    print(f"load average after the run: {' '.join(load_after)}", file=sys.stderr)
+    atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": cli, "load_average_before": load_before,
+                                                     "load_average_after": load_after, "triad_GBps": triad,
+                                                     "t1_800": t1, "large": big, "recorded_sweep": sweep},
+                                                    indent=2) + "\n")
+    _readme(df, targets, eq, refs, ratio, triad, t1, big, (load_before, load_after), out / "README.md",
             f"python -m studies.bench {' '.join(cli)}".strip(), code, sweep)
     print(f"wrote {out}", file=sys.stderr)
     return 0

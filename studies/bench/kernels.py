@@ -1,5 +1,6 @@
 """Bond-kernel throughput: the structured and bond-list kernels on square blocks against the machine's
-memory bandwidth (STREAM triad, same run), bytes per bond with a bytes-moved model."""
+memory bandwidth (STREAM triad, same run), bytes per bond with a bytes-moved model; CPU time beside
+wall time (`clock`)."""
 from __future__ import annotations
 
 import time
@@ -11,6 +12,7 @@ import pandas as pd
 from particle.core.output import peak_memory_mb
 from particle.core.scene import parse_scene
 from particle.pm.model import build_model
+from .clock import REPEATS, clocks, interleaved, median, since
 
 LARGE = 90_000          # "1e5 particles or more": the 316 x 316 block holds 99856
 MATERIALS = {
@@ -27,18 +29,30 @@ def _triad(a, b, c, s):
         a[i] = b[i] + s * c[i]
 
 
-def stream_triad(threads: int = 1, n: int = 20_000_000, repeat: int = 5) -> float:
-    """STREAM triad a = b + s c on `threads` threads; bandwidth [GB/s] counting 3 x 8 bytes per element (median)."""
-    nb.set_num_threads(threads)
+def stream_triad(n: int = 20_000_000, repeats: int = REPEATS) -> dict[int, dict[str, float]]:
+    """STREAM triad a = b + s c on 1 and 2 threads, alternately (`repeats` rounds): per thread count the
+    bandwidth [GB/s] counting 3 x 8 bytes per element, medians, per second of wall time (`wall_GBps`) and
+    per second of CPU time (`cpu_GBps`: thread time on 1 thread, process time of both on 2; the unit of
+    `kernel_rate`'s rates)."""
     a, b, c = np.zeros(n), np.random.rand(n), np.random.rand(n)
-    _triad(a, b, c, 3.0)
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
+    for threads in (1, 2):
+        nb.set_num_threads(threads)
         _triad(a, b, c, 3.0)
-        times.append(time.perf_counter() - t)
+
+    def one(threads: int) -> tuple[float, float]:
+        nb.set_num_threads(threads)
+        t, cpu = time.perf_counter(), _cpu(threads)
+        _triad(a, b, c, 3.0)
+        return time.perf_counter() - t, _cpu(threads) - cpu
+    times = interleaved({1: (1,), 2: (2,)}, one, repeats)
     nb.set_num_threads(1)
-    return 24.0 * n / np.median(times) / 1e9
+    return {k: {"wall_GBps": 24.0 * n / median([w for w, _ in v]) / 1e9,
+                "cpu_GBps": 24.0 * n / median([c for _, c in v]) / 1e9} for k, v in times.items()}
+
+
+def _cpu(threads: int) -> float:
+    """CPU time [s]: this thread's on one thread (numba's idle pool cannot add to it), else the process's."""
+    return time.thread_time() if threads == 1 else time.process_time()
 
 
 def block(n_particles: int, material: str) -> dict:
@@ -79,12 +93,14 @@ def layout_bytes(model) -> dict[str, float]:
 def kernel_rate(n_particles: int, material: str, repeats: int, kernel: str = "structured") -> list[dict]:
     """Bond-kernel time of one force call on a stretched block with `kernel` ("structured" or
     "bond_list"), on 1 and 2 threads alternately (so that drift of the machine hits both alike): medians
-    over `repeats`, for the steps without records (stresses not stored) and for recorded steps; the
-    speed-up is the median of the paired ratios. Bytes per bond from `layout_bytes`."""
-    t0 = time.perf_counter()
+    over `repeats` of the CPU time (`_cpu`) and of the wall time, for the steps without records (stresses
+    not stored) and for recorded steps; rates in CPU time (`bond_updates_per_s`; on 2 threads per
+    CPU-second of both threads) and in wall time; the speed-up is the median of the paired wall-time
+    ratios (it needs a quiet machine). Bytes per bond from `layout_bytes`."""
+    start = clocks()
     model = build_model(parse_scene(block(n_particles, material)))
     model.use_kernel(kernel)
-    setup = time.perf_counter() - t0
+    setup_wall, setup_cpu = since(start)
     n = model.particles.n
     x = model.particles.x
     U = np.zeros((n, 3))
@@ -93,31 +109,31 @@ def kernel_rate(n_particles: int, material: str, repeats: int, kernel: str = "st
     U[:, 0] = 1e-5 * np.sin(x[:, 0] * 300.0)
     F = np.zeros_like(U)
 
-    def timed(store: bool) -> float:
-        F.fill(0.0)
-        t = time.perf_counter()
-        model.internal_forces(U, F, store=store)
-        return time.perf_counter() - t
-    times = {(th, st): [] for th in (1, 2) for st in (False, True)}
-    for threads in (1, 2):                                  # compile and warm both paths
+    def timed(threads: int, store: bool) -> tuple[float, float]:
         model.set_threads(threads)
-        timed(False), timed(True)
-    for _ in range(repeats):
-        for threads in (1, 2):
-            model.set_threads(threads)
-            for store in (False, True):
-                times[threads, store].append(timed(store))
+        F.fill(0.0)
+        t, cpu = time.perf_counter(), _cpu(threads)
+        model.internal_forces(U, F, store=store)
+        return time.perf_counter() - t, _cpu(threads) - cpu
+    cases = {(th, st): (th, st) for th in (1, 2) for st in (False, True)}
+    interleaved(cases, timed, 1)                            # compile and warm every path
+    times = interleaved(cases, timed, max(repeats, REPEATS))
     model.set_threads(1)
-    ratio = float(np.median(np.array(times[1, False]) / np.array(times[2, False])))
+    wall = {k: np.array([w for w, _ in v]) for k, v in times.items()}
+    cpu = {k: np.array([c for _, c in v]) for k, v in times.items()}
+    ratio = float(np.median(wall[1, False] / wall[2, False]))
     size = layout_bytes(model)
     rows = []
     for threads in (1, 2):
-        per_step = float(np.median(times[threads, False]))
+        per_step, per_wall = median(cpu[threads, False]), median(wall[threads, False])
         rows.append({"kernel": model.kernel, "material": material, "threads": threads, "particles": n,
-                     "bonds": model.bonds.n, "setup_s": setup, "us_per_step": 1e6 * per_step,
-                     "us_per_recorded_step": 1e6 * float(np.median(times[threads, True])),
+                     "bonds": model.bonds.n, "setup_s": setup_cpu, "setup_wall_s": setup_wall,
+                     "us_per_step": 1e6 * per_step, "us_per_step_wall": 1e6 * per_wall,
+                     "us_per_recorded_step": 1e6 * median(cpu[threads, True]),
+                     "us_per_recorded_step_wall": 1e6 * median(wall[threads, True]),
                      "bond_updates_per_s": model.bonds.n / per_step,
-                     "speedup_2_threads": ratio if threads == 2 else 1.0,
+                     "bond_updates_per_wall_s": model.bonds.n / per_wall,
+                     "speedup_2_threads": ratio if threads == 2 else 1.0, "repeats": len(cpu[threads, False]),
                      "bytes_per_bond": size["model"], "state_bytes_per_bond": size["state"],
                      "scratch_bytes_per_bond": size["scratch"], "particle_bytes_per_bond": size["particle"],
                      "peak_rss_mb": peak_memory_mb()})

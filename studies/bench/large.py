@@ -2,7 +2,6 @@
 run times the studies' tables record."""
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,7 @@ from particle.core.output import peak_memory_mb
 from particle.core.scene import parse_scene
 from particle.pm.model import build_model
 from particle.pm.timestep import stable_dt
+from .clock import clocks, since
 from .kernels import block
 from .paths import ROOT
 
@@ -19,21 +19,26 @@ from .paths import ROOT
 def million_steps(n_particles: int = 1_000_000, steps: int = 100) -> dict:
     """Set up an elastic block of n particles and run `steps` full time steps in this (fresh) process. The
     set-up is all a run does before its first step: the model (`model_s`) and its stable time step
-    (`time_step_s`: Lanczos on the force kernel, `timestep.omega_max`)."""
+    (`time_step_s`: `timestep.omega_max`, the closed form on this regular block). Every figure in CPU
+    time (process time) and, as `..._wall_s`, in wall time."""
     from particle.pm.integrate import Stepper
-    t0 = time.perf_counter()
+    start = clocks()
     model = build_model(parse_scene(block(n_particles, "elastic")))
-    t1 = time.perf_counter()
+    model_wall, model_cpu = since(start)
+    mid = clocks()
     dt, _ = stable_dt(model)
     stepper = Stepper(model, dt)
-    t2 = time.perf_counter()
+    step_wall, step_cpu = since(mid)
     y = model.particles.x[:, 1]
     stepper.V[:, 1] = 1e-2 * (y - y.mean()) / np.ptp(y)        # a stretching block: every spring works
+    go = clocks()
     stepper.steps(steps)
-    run = time.perf_counter() - t2
-    return {"particles": model.particles.n, "bonds": model.bonds.n, "setup_s": t2 - t0, "model_s": t1 - t0,
-            "time_step_s": t2 - t1, "steps": steps, "run_s": run, "peak_rss_mb": peak_memory_mb(),
-            "kernel": model.kernel}
+    run_wall, run_cpu = since(go)
+    return {"particles": model.particles.n, "bonds": model.bonds.n, "setup_s": model_cpu + step_cpu,
+            "model_s": model_cpu, "time_step_s": step_cpu, "run_s": run_cpu,
+            "setup_wall_s": model_wall + step_wall, "model_wall_s": model_wall, "time_step_wall_s": step_wall,
+            "run_wall_s": run_wall, "steps": steps, "peak_rss_mb": peak_memory_mb(), "kernel": model.kernel,
+            "time_step_path": model.choices.get("stable_time_step", "")}
 
 
 def recorded_sweep(reports: Path = ROOT / "reports") -> dict:

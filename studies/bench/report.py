@@ -11,15 +11,15 @@ from .kernels import LARGE
 from .t1 import SPEEDUP_TARGET, equal_accuracy_speedup
 
 TARGETS = {      # the issue's table: (measure, target, comparison)
-    "elastic_rate": ("elastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 2.5e8, ">="),
-    "plastic_rate": ("elasto-plastic kernel, 1 thread, >= 1e5 particles [bond updates/s]", 1e8, ">="),
+    "elastic_rate": ("elastic kernel, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 2.5e8, ">="),
+    "plastic_rate": ("elasto-plastic kernel, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 1e8, ">="),
     "elastic_bytes": ("bytes per bond, elastic (model data) [B]", 16.0, "<="),
-    "two_threads": ("two threads against one, elastic, >= 1e5 particles [x]", 1.3, ">="),
-    "t1_warm": ("T1 800 particles, 40 ms, every output file, warm process [s]", 0.15, "<="),
-    "t1_fresh": ("T1 in a fresh process, numba cache warm [s]", 1.0, "<="),
-    "big_setup": ("large scene set-up, its stable time step included [s]", 30.0, "<="),
+    "two_threads": ("two threads against one, elastic, >= 1e5 particles [x, wall time]", 1.3, ">="),
+    "t1_warm": ("T1 800 particles, 40 ms, every output file, warm process [s CPU]", 0.15, "<="),
+    "t1_fresh": ("T1 in a fresh process, numba cache warm [s CPU]", 1.0, "<="),
+    "big_setup": ("large scene set-up, its stable time step included [s CPU]", 30.0, "<="),
     "big_memory": ("large scene peak resident memory [MB]", 6000.0, "<="),
-    "equal_accuracy": ("T1 at equal accuracy: FEM / PM wall time, smallest over the tolerances the PM reaches [x]",
+    "equal_accuracy": ("T1 at equal accuracy: FEM / PM CPU time, smallest over the tolerances the PM reaches [x]",
                        SPEEDUP_TARGET, ">="),
     "sweep": ("full studies run all on 2 cores [min]: the run times the studies' tables record / 2 (an estimate, "
               "not timed here)", 10.0, "<="),
@@ -28,23 +28,24 @@ TARGETS = {      # the issue's table: (measure, target, comparison)
 
 def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd.DataFrame | None = None,
                   sweep: dict | None = None) -> pd.DataFrame:
-    """Measured against target, per kernel layout where the measure depends on it."""
+    """Measured against target, per kernel layout where the measure depends on it; `measured` in the
+    target's unit (CPU time for times and rates), `wall` the same figure in wall time (NaN where none)."""
     rows = []
     big_rows = df["particles"] >= LARGE
     large = df[big_rows] if big_rows.any() else df[df["particles"] == df["particles"].max()]   # tiny test runs
 
-    def add(key, value, kernel="-", note=""):
+    def add(key, value, kernel="-", note="", wall=np.nan):
         measure, target, op = TARGETS[key]
         ok = (value >= target) if op == ">=" else (value <= target)
-        rows.append({"measure": measure, "kernel": kernel, "measured": value, "target": f"{op} {target:g}",
+        rows.append({"measure": measure, "kernel": kernel, "measured": value, "wall": wall, "target": f"{op} {target:g}",
                      "met": bool(ok) if np.isfinite(value) else False, "particles": note})
     for kernel, g in large.groupby("kernel", sort=False):
         one = g[g["threads"] == 1]
         n = f"{int(g['particles'].max())}"
         for key, mat in (("elastic_rate", "elastic"), ("plastic_rate", "elastoplastic")):
-            v = one.loc[one["material"] == mat, "bond_updates_per_s"]
+            v = one.loc[one["material"] == mat, ["bond_updates_per_s", "bond_updates_per_wall_s"]]
             if len(v):
-                add(key, float(v.min()), kernel, n)
+                add(key, float(v["bond_updates_per_s"].min()), kernel, n, float(v["bond_updates_per_wall_s"].min()))
         v = one.loc[one["material"] == "elastic", "bytes_per_bond"]
         if len(v):
             add("elastic_bytes", float(v.max()), kernel, n)
@@ -52,13 +53,13 @@ def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd
         if len(v):
             add("two_threads", float(v.min()), kernel, n)
     if t1 is not None:
-        add("t1_warm", t1["total_s"], t1["kernel"], "800")
-        add("t1_fresh", t1["process_warm_cache_s"], t1["kernel"], "800")
+        add("t1_warm", t1["total_s"], t1["kernel"], "800", t1["total_wall_s"])
+        add("t1_fresh", t1["process_warm_cache_s"], t1["kernel"], "800", t1["process_warm_cache_wall_s"])
     if big is not None:
-        add("big_setup", big["setup_s"], big["kernel"], str(big["particles"]))
+        add("big_setup", big["setup_s"], big["kernel"], str(big["particles"]), big["setup_wall_s"])
         add("big_memory", big["peak_rss_mb"], big["kernel"], str(big["particles"]))
     if ratio is not None:
-        add("equal_accuracy", equal_accuracy_speedup(ratio), "-", "T1")
+        add("equal_accuracy", equal_accuracy_speedup(ratio), "-", "T1", equal_accuracy_speedup(ratio, "fem_over_pm_wall"))
     if sweep is not None and sweep["runs"]:
         add("sweep", sweep["two_jobs_min"], "-", f"{sweep['runs']} runs")
     return pd.DataFrame(rows)
@@ -89,44 +90,56 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     save_figure(fig, path)
 
 
-def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float, bw2: float, t1: dict | None,
-            big: dict | None, load: list[str], path: Path, command: str = "python -m studies.bench",
+def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dict, t1: dict | None,
+            big: dict | None, load: tuple[list[str], list[str]], path: Path, command: str = "python -m studies.bench",
             code: str = "unknown", sweep: dict | None = None) -> None:
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
+    one, two = triad[1], triad[2]
     text = [
         "# Performance", "",
-        f"Run as `{command}` on code {code}. Load average when the run started: {' '.join(load)} (the numbers mean something only on a quiet "
-        f"machine). STREAM triad in the same run: {bw:.2f} GB/s on one thread, {bw2:.2f} GB/s on two "
-        f"({bw2 / bw:.2f}x).", "",
+        f"Run as `{command}` on code {code}. Load average (1, 5, 15 min) before the run: {' '.join(load[0])}; after "
+        f"it: {' '.join(load[1])} (wall times and the two-thread speed-up mean something only on a quiet machine). "
+        "Every time is a median over at least five interleaved repeats, in CPU time (process time; thread "
+        "time for the one-thread kernel calls; a child process's user + system time) with the wall time "
+        "beside it; rates are per CPU-second. STREAM triad in the same run: "
+        f"{one['cpu_GBps']:.2f} GB/s per CPU-second on one thread ({one['wall_GBps']:.2f} per wall second), "
+        f"{two['cpu_GBps']:.2f} on two ({two['wall_GBps']:.2f} per wall second).", "",
         "## Measured against target (targets.csv)", "",
-        "| measure | kernel | particles | measured | target | met |", "|---|---|---|---|---|---|",
+        "| measure | kernel | particles | measured | wall time | target | met |", "|---|---|---|---|---|---|---|",
     ]
-    text += [f"| {r['measure']} | {r['kernel']} | {r['particles']} | {fmt(r['measured'])} | {r['target']} | "
-             f"{'yes' if r['met'] else 'no'} |" for _, r in targets.iterrows()]
+    text += [f"| {r['measure']} | {r['kernel']} | {r['particles']} | {fmt(r['measured'])} | {fmt(r['wall'])} | "
+             f"{r['target']} | {'yes' if r['met'] else 'no'} |" for _, r in targets.iterrows()]
     text += ["", "## Bond kernel (table.csv)", "",
              "Structured: the bonds as fixed lattice offsets (`particle/pm/grid.py`, `particle/pm/grid_kernel.py`); "
              "bond list: index arrays per bond (`particle/pm/kernels.py`). `bytes_per_bond` is the model data a step "
              "reads per bond; `bytes_moved_per_bond` adds the spring state (read and written), scratch buffers "
-             "(written and read) and the particles' U and F; `bandwidth_fraction` = rate x bytes moved / triad.", "",
-             "| kernel | material | threads | particles | bond updates/s | B/bond model | B/bond moved | of triad | 2 threads |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "(written and read) and the particles' U and F; `bandwidth_fraction` = rate x bytes moved / triad, "
+             "both per CPU-second (on two threads per CPU-second of both).", "",
+             "| kernel | material | threads | particles | bond updates per CPU-s | per wall s | B/bond model | "
+             "B/bond moved | of triad | 2 threads (wall) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in df.iterrows():
         text.append(f"| {r['kernel']} | {r['material']} | {r['threads']} | {r['particles']} | {r['bond_updates_per_s']:.3g} "
-                    f"| {r['bytes_per_bond']:.1f} | {r['bytes_moved_per_bond']:.1f} | {100 * r['bandwidth_fraction']:.0f} % "
-                    f"| {r['speedup_2_threads']:.2f}x |")
+                    f"| {r['bond_updates_per_wall_s']:.3g} | {r['bytes_per_bond']:.1f} | {r['bytes_moved_per_bond']:.1f} "
+                    f"| {100 * r['bandwidth_fraction']:.0f} % | {r['speedup_2_threads']:.2f}x |")
     if t1 is not None:
         text += ["", "## T1, 800 particles, 40 ms, every output file", "",
-                 f"- Median total wall time in a warm process ({t1['kernel']} kernel): {t1['total_s']:.3f} s "
-                 f"({t1['steps']} steps; set-up {t1['setup_s']:.3f} s, time loop {t1['loop_s']:.3f} s); writing "
-                 f"the history and the VTU frames {100 * t1['writing_share']:.1f} %, with the probe records "
-                 f"{100 * t1['output_share']:.1f} %.",
-                 f"- A fresh process, imports included: {t1['process_warm_cache_s']:.2f} s with numba's on-disk cache "
-                 f"warm, {t1['process_cold_cache_s']:.1f} s with an empty one."]
+                 f"- Median total in a warm process ({t1['kernel']} kernel, {t1['repeats']} runs): {t1['total_s']:.3f} s "
+                 f"CPU, {t1['total_wall_s']:.3f} s wall ({t1['steps']} steps; the summary's set-up "
+                 f"{t1['setup_wall_s']:.3f} s and time loop {t1['loop_wall_s']:.3f} s, wall time); writing "
+                 f"the history and the VTU frames {100 * t1['writing_share']:.1f} % of the wall time, with the probe "
+                 f"records {100 * t1['output_share']:.1f} %.",
+                 f"- A fresh process, interpreter start and imports included: {t1['process_warm_cache_s']:.2f} s CPU "
+                 f"({t1['process_warm_cache_wall_s']:.2f} s wall) with numba's on-disk cache warm (median of five), "
+                 f"{t1['process_cold_cache_s']:.1f} s CPU ({t1['process_cold_cache_wall_s']:.1f} s wall) with an "
+                 "empty one (once: the compile)."]
     if big is not None:
-        text += ["", f"A {big['particles']}-particle elastic block ({big['bonds']} bonds, {big['kernel']} kernel) in a "
-                 f"fresh process: set-up {big['setup_s']:.1f} s (the model {big['model_s']:.1f} s, its stable time "
-                 f"step {big['time_step_s']:.1f} s), {big['steps']} steps in {big['run_s']:.2f} s, "
-                 f"peak resident memory {big['peak_rss_mb']:.0f} MB."]
+        text += ["", f"A {big['particles']}-particle elastic block ({big['bonds']} bonds, {big['kernel']} kernel), "
+                 f"medians of {big['repeats']} fresh processes: set-up {big['setup_s']:.1f} s CPU, "
+                 f"{big['setup_wall_s']:.1f} s wall (the model {big['model_s']:.1f} s CPU, its stable time "
+                 f"step {big['time_step_s']:.2f} s CPU: {big['time_step_path']}), {big['steps']} steps in "
+                 f"{big['run_s']:.2f} s CPU ({big['run_wall_s']:.2f} s wall), peak resident memory "
+                 f"{big['peak_rss_mb']:.0f} MB."]
     if sweep is not None and sweep["runs"]:
         text += ["", f"The full `python -m studies run all` sweep is not timed here (it takes hours). The studies' own "
                  f"tables record {sweep['runs']} runs of {sweep['sum_s'] / 3600:.2f} h in all "
@@ -136,8 +149,9 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float,
                  "FEM reference meshes without a table row are not counted."]
     if ratio is not None:
         text += ["", "## T1 at equal accuracy (first peak of the load point, to 12 ms)", "",
-                 "Every run in a fresh process after a warm-up run; wall time around the whole simulate call, the "
-                 "set-up counted once for every solver. Reference: the converged FEM "
+                 "Every run in a fresh process after a warm-up run, five interleaved rounds of all runs (medians); "
+                 "CPU and wall time around the whole simulate call, the set-up counted once for every solver; the "
+                 "cheapest run and the ratios in CPU time. Reference: the converged FEM "
                  "(equal_accuracy_reference.csv):", ""]
         for _, r in refs.iterrows():
             text.append(f"- {r['case']}: {r['reference']}, peak {r['peak_mm']:.4f} mm, numerical uncertainty "
@@ -159,18 +173,19 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, bw: float,
         text += ["", f"Cheapest run of each method within each tolerance, the particle method printed or corrected, any "
                  f"D (equal_accuracy_ratio.csv; target FEM / PM >= {SPEEDUP_TARGET:g} at every tolerance the PM "
                  f"reaches; `judged` only above 3 x the reference's uncertainty):", "",
-                 "| case | tolerance [%] | cheapest PM | PM [s] | cheapest FEM | FEM [s] | FEM / PM | reached by |",
-                 "|---|--:|---|--:|---|--:|--:|---|"]
+                 "| case | tolerance [%] | cheapest PM | PM [s CPU] | cheapest FEM | FEM [s CPU] | FEM / PM | "
+                 "FEM / PM wall | reached by |",
+                 "|---|--:|---|--:|---|--:|--:|--:|---|"]
         text += [f"| {r['case']} | {r['tolerance_pct']:g} | {r['cheapest_pm']} | {fmt(r['pm_s'])} | "
-                 f"{r['cheapest_fem']} | {fmt(r['fem_s'])} | {fmt(r['fem_over_pm'])} | {r['reached_by']}"
-                 f"{'' if r['judged'] else ' (not judged)'} |" for _, r in either.iterrows()]
+                 f"{r['cheapest_fem']} | {fmt(r['fem_s'])} | {fmt(r['fem_over_pm'])} | {fmt(r['fem_over_pm_wall'])} | "
+                 f"{r['reached_by']}{'' if r['judged'] else ' (not judged)'} |" for _, r in either.iterrows()]
         text += ["", "All runs (equal_accuracy.csv; error against the reference, and for the elastic case against "
                  "the series):", ""]
         for _, r in eq.iterrows():
             text.append(f"- {r['case']} {r['method']} {r['variant']} {r['element']} D = {1e3 * r['spacing_m']:g} mm: "
                         f"peak {r['peak_mm']:.4f} mm ({r['error_pct']:+.3f} %"
                         + (f"; {r['series_error_pct']:+.3f} % against the series" if np.isfinite(r["series_error_pct"])
-                           else "") + f"), {r['wall_s']:.2f} s, {r['steps']} steps")
+                           else "") + f"), {r['cpu_s']:.2f} s CPU, {r['wall_s']:.2f} s wall, {r['steps']} steps")
     text += ["", "Tables: targets, table (kernel), equal_accuracy, equal_accuracy_reference, equal_accuracy_ratio, "
              "as .csv and .md; runs.json; figure throughput.png.",
              "Regenerate: `python -m studies.bench` (`--quick`, `--sizes`, `--big`, `--no-accuracy`, `--no-t1`)."]
