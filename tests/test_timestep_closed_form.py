@@ -23,10 +23,8 @@ MARGIN = 1.6            # omega_bulk / omega_max - 1 <= MARGIN / n^2 on a regula
 RUN_MARGIN = 1e-6       # the eigenvalue run (ARPACK to 1e-8) against ARPACK to 1e-12
 
 
-def arpack_omega(model) -> float:
-    """omega_max by ARPACK to 1e-12 (dense below 120 dofs) on the force kernel, another start vector."""
-    from scipy.sparse.linalg import LinearOperator, eigsh
-    n = model.n_dofs
+def operator(model):
+    """x -> (C M^-1)^1/2 K_w (C M^-1)^1/2 x over the free dofs (held ones zero), from the force kernel."""
     c3 = np.repeat(model.bonds.c, 3)
     sq = np.sqrt(c3 / model.particles.inertia.ravel())
     sq[model.fixed] = 0.0
@@ -37,6 +35,13 @@ def arpack_omega(model) -> float:
         F = np.zeros_like(U)
         model.internal_forces(U, F, groups, corotational=False, store=False)
         return -(sq / c3) * F.ravel()
+    return matvec
+
+
+def arpack_omega(model) -> float:
+    """omega_max by ARPACK to 1e-12 (dense below 120 dofs) on the force kernel, another start vector."""
+    from scipy.sparse.linalg import LinearOperator, eigsh
+    n, matvec = model.n_dofs, operator(model)
     if n <= 120:
         K = np.column_stack([matvec(e) for e in np.eye(n)])
         return float(np.sqrt(np.linalg.eigvalsh(0.5 * (K + K.T))[-1]))
@@ -138,3 +143,18 @@ def test_rigorous_bounds_cap_the_run_where_c_varies():
     true2 = arpack_omega(m) ** 2
     assert true2 <= timestep.gershgorin_bound(m) <= 1.25 ** 2 * true2
     assert true2 <= timestep.bulk_bound(m)
+
+
+@pytest.mark.parametrize("extra", [{}, {"symmetry": {"s": {"axis": "x", "at": 0.1}}}], ids=["free", "half model"])
+def test_gershgorin_bound_is_the_row_sum_of_the_kernels_matrix(extra):
+    # the bound from the bond blocks against the row sums of the matrix the force kernel applies (columns
+    # of unit vectors): equal without mirror bonds; with them at most the triangle inequality's excess
+    # (a real and a mirror bond between the same two particles add their entries before |.|; 0 measured here)
+    scene = block_scene(nx=10, ny=6, solver={"beta": 3.0, "boundary": "none"},
+                        supports={"p": {"kind": "pinned", "select": {"edge": "bottom", "span": [0.0, 0.02]}}}, **extra)
+    m = build_model(parse_scene(scene))
+    matvec = operator(m)
+    S = np.column_stack([matvec(e) for e in np.eye(m.n_dofs)])
+    rows = float(np.abs(S).sum(axis=1).max())
+    bound = timestep.gershgorin_bound(m)
+    assert rows * (1 - 1e-12) <= bound <= rows * (1 + (1e-12 if not extra else 0.1))

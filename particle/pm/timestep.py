@@ -8,13 +8,15 @@ Which value applies when (`irregular` names the reason):
 
 - Regular lattice (c, m, I and the moduli E, G the same for every particle and bond; the model's
   moment arm r0/2): the closed form, the bulk Bloch maximum `bloch.bloch_max` of the infinite lattice
-  of the model's stencil (0.1 s at any size). It bounds the model's omega_max^2 from above: the
-  model's bonds are a subset of the infinite lattice's with the same weights (free surfaces with the
-  ghost or interior_n0 treatment, notches and supports only remove bonds or dofs, so K_w <= K_w,bulk
-  and no Rayleigh quotient exceeds the bulk's), and a half model's mirror bonds give the symmetric
-  modes of the whole one. The lattice approaches it as it grows: omega_bulk / omega_max - 1 <= 1.6 / n^2
-  for n particles across (1.3 to 1.45 / n^2 measured on n x n blocks, beta 1 to 4; T1 at D = 20 mm:
-  0.2 %); tests/test_timestep_closed_form.py checks both against ARPACK.
+  of the model's stencil (its zone maximum found by a grid and a local search; 0.03 s, plus a pass over
+  the bonds for the stencil: 0.1 s CPU at 1.3e6 particles, 1 s at 1e7). It bounds the model's
+  omega_max^2 from above: the model's bonds are a subset of the infinite lattice's with the same
+  weights (free surfaces with the ghost or interior_n0 treatment, notches and supports only remove
+  bonds or dofs, so K_w <= K_w,bulk and no Rayleigh quotient exceeds the bulk's), and a half model's
+  mirror bonds give the symmetric modes of the whole one. The lattice approaches it as it grows:
+  omega_bulk / omega_max - 1 <= 1.6 / n^2 for n particles across (1.3 to 1.45 / n^2 measured on n x n
+  blocks, beta 1 to 4; T1 at D = 20 mm: 0.2 %); tests/test_timestep_closed_form.py checks both
+  against ARPACK.
 - Otherwise (c varies: free surfaces with boundary `none` or `none_no_images`; several materials;
   weaken lines that scale E or G; the mass varies; a perturbed moment arm): ARPACK to 1e-8 plus its
   residual (from above) for models up to LANCZOS_DOFS dofs; above that (where the dense top of a
