@@ -14,9 +14,9 @@ Which value applies when (`irregular` names the reason):
   weights (free surfaces with the ghost or interior_n0 treatment, notches and supports only remove
   bonds or dofs, so K_w <= K_w,bulk and no Rayleigh quotient exceeds the bulk's), and a half model's
   mirror bonds give the symmetric modes of the whole one. The lattice approaches it as it grows:
-  omega_bulk / omega_max - 1 <= 1.6 / n^2 for n particles across (1.3 to 1.45 / n^2 measured on n x n
-  blocks, beta 1 to 4; T1 at D = 20 mm: 0.2 %); tests/test_timestep_closed_form.py checks both
-  against ARPACK.
+  omega_bulk / omega_max - 1 <= 1.5 (Ar / D)^2 / n^2 for n particles across and the influence radius
+  Ar (measured 1.08 to 1.41 / n^2 for Ar / D = 1 to 2, 3.47 / n^2 at 2.6; T1 at D = 20 mm: 0.2 %);
+  tests/test_timestep_closed_form.py checks both against ARPACK.
 - Otherwise (c varies: free surfaces with boundary `none` or `none_no_images`; several materials;
   weaken lines that scale E or G; the mass varies; a perturbed moment arm): ARPACK to 1e-8 plus its
   residual (from above) for models up to LANCZOS_DOFS dofs; above that (where the dense top of a
