@@ -6,7 +6,7 @@ and concrete (Rankine crack band, `damage.py`) materials; every support kind on 
 supports and ramps, notches along mesh lines, symmetry planes, every probe kind (`probes.py`),
 checkpoints and `--resume` (the shared driver); refused: composite, the springs' Mohr-Coulomb inputs,
 corotational kinematics, a fixed single point, `--threads` other than 1, weaken lines unless every
-material is elastic. The lattice's beta, weight, radius_factor, boundary and shear_factor do not
+material is elastic, rigid bodies in contact (`rigid`, the contact probe and a rigid body's probes). The lattice's beta, weight, radius_factor, boundary and shear_factor do not
 apply to a mesh.
 """
 from __future__ import annotations
@@ -37,6 +37,8 @@ TABLE: dict[str, tuple[str, str]] = {
        for k in PM_DISCRETISATION},
     "solver.safety": (HONOURED, "<= 0.9 (dt = safety * 2/omega_max); above refused by name in build_model"),
     "--threads": (REFUSED, "the FEM is serial"),
+    **{k: (REFUSED, "no contact with rigid bodies in the FEM (issue 31: the particle method only)")
+       for k in KEYS if k.startswith("rigid.") or k in ("probes.kind=contact", "probes.body")},
 }
 
 

@@ -3,7 +3,8 @@
 `asked(scene, threads, resume)` lists what a run asks for, as (key, field, value): a material model
 (`materials.model=concrete`), a material parameter given explicitly (`materials.concrete.cohesion`),
 a support kind or motion, loads, symmetry axes, notches, weaken lines, initial
-velocities, a probe kind, every solver and output field set away from its default, `--threads` other
+velocities, a probe kind (and a probe of a rigid body), a rigid body's shape and motion and its options away
+from their defaults, every solver and output field set away from its default, `--threads` other
 than 1 and `--resume`. `KEYS` is the whole vocabulary, derived from the scene schema (`particle/core/scene/`).
 
 A solver's `Capabilities` gives every key a status: `honoured`; `refused` (checked before any
@@ -18,7 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Callable, Mapping
 
-from .scene import MATERIAL_MODELS, MATERIAL_TABLES, PROBE_KINDS, SUPPORT_KINDS, Output, Scene, Solver
+from .scene import (MATERIAL_MODELS, MATERIAL_TABLES, PROBE_KINDS, RIGID_MOTIONS, RIGID_SHAPES, SUPPORT_KINDS, Output,
+                    Scene, Solver)
 from .scene.schema import SceneError
 
 HONOURED, REFUSED, CONDITIONAL, NOT_APPLICABLE = "honoured", "refused", "conditional", "not applicable"
@@ -26,6 +28,7 @@ STATUSES = (HONOURED, REFUSED, CONDITIONAL, NOT_APPLICABLE)
 MODELS = (*MATERIAL_MODELS, "composite")
 SOLVER_FIELDS = tuple(f.name for f in fields(Solver) if f.name != "method")
 OUTPUT_FIELDS = tuple(f.name for f in fields(Output))
+RIGID_OPTIONS = {"velocity_ramp": 0.0, "inertia": 0.0, "gravity": (0.0, 0.0), "friction": 0.0, "penalty": 1.0}  # defaults
 
 KEYS: tuple[str, ...] = (
     *(f"materials.model={m}" for m in MODELS),
@@ -34,7 +37,9 @@ KEYS: tuple[str, ...] = (
     *(f"supports.kind={k}" for k in SUPPORT_KINDS), "supports.velocity", "supports.velocity_ramp",
     "loads", "initial_velocity",
     "symmetry.axis=x", "symmetry.axis=y", "notches", "weaken",
-    *(f"probes.kind={k}" for k in PROBE_KINDS),
+    *(f"probes.kind={k}" for k in PROBE_KINDS), "probes.body",
+    *(f"rigid.shape={k}" for k in RIGID_SHAPES), *(f"rigid.motion={k}" for k in RIGID_MOTIONS),
+    *(f"rigid.{k}" for k in RIGID_OPTIONS),
     *(f"solver.{f}" for f in SOLVER_FIELDS), *(f"output.{f}" for f in OUTPUT_FIELDS),
     "--threads", "--resume",
 )
@@ -67,6 +72,12 @@ def asked(scene: Scene, threads: int = 1, resume: bool = False) -> list[tuple[st
     out += [("notches", f"notches.{n}", "") for n in scene.notches]
     out += [("weaken", f"weaken.{n}", w.factor) for n, w in scene.weaken.items()]
     out += [(f"probes.kind={p.kind}", f"probes.{n}.kind", p.kind) for n, p in scene.probes.items()]
+    out += [("probes.body", f"probes.{n}.body", p.body) for n, p in scene.probes.items() if p.body is not None]
+    for name, r in scene.rigid.items():
+        out += [(f"rigid.shape={r.shape}", f"rigid.{name}.shape", r.shape),
+                (f"rigid.motion={r.motion}", f"rigid.{name}.motion", r.motion)]
+        out += [(f"rigid.{k}", f"rigid.{name}.{k}", getattr(r, k)) for k, v in RIGID_OPTIONS.items()
+                if getattr(r, k) != v]
     default_solver, default_output = Solver(), Output()
     for f in SOLVER_FIELDS:
         v = getattr(scene.solver, f)

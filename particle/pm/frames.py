@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contact import frame_bodies
 from .model import Model
 from .probes import State, particle_stress
 
@@ -28,4 +29,6 @@ def frame_data(model: Model, s: State) -> tuple:
                  "normal_stress": [zb, sn[real]], "shear_stress": [zb, tau[real]]}
     for name, values in model.bond_state().items():
         cell_data[name] = [zb, values[real]]
+    if model.scene.rigid:
+        return frame_bodies(model.scene, s.rigid, (p.x, cells, point_data, cell_data))
     return p.x, cells, point_data, cell_data

@@ -16,7 +16,7 @@ from particle.core.driver import (  # noqa: F401  (run_steps: the shared driver'
     Unstable, run_steps,
 )
 from particle.core.ramp import ramp_integral
-from . import kernels, multistep
+from . import contact, kernels, multistep
 from .model import Model
 from .probes import State
 
@@ -62,6 +62,7 @@ class Stepper:
         for k, (pos, base) in enumerate(zip(self.load_pos, m.loads.base)):
             np.add.at(self.base[k], pos, base)
         self.factors = np.zeros(len(m.loads.base))
+        self.contact = contact.Contact(m) if m.scene.rigid else None    # rigid bodies: `contact.py`
         if self.f_prev is None:
             self.f_prev = np.zeros(len(self.load_dofs))
             self.u_prev = np.zeros(len(self.load_dofs))
@@ -85,6 +86,8 @@ class Stepper:
         """Whether runs of steps compile: a model of one bond group, or of several that `multistep`
         steps (serial bond-list groups, `Model.group_key`)."""
         m = self.model
+        if self.contact is not None:                    # contact steps in Python (`contact.py`)
+            return False
         return len(m.groups) == 1 or (len(m.groups) > 1 and
                                       all(m.group_key(g, m.corotational) is not None for g in m.groups))
 
@@ -157,15 +160,22 @@ class Stepper:
                                                  self.factors, self.reacting, self.f_prev, self.u_prev)
         if self.ramps:
             self._ramp_velocity(t)
+        if self.contact is not None:
+            self.contact.apply(self.U, self.V, F, t, self.dt, first)
         if record:
             U_n, V_before = self.U.copy(), self.V.copy()
         kinetic = kernels.advance(self.U, self.V, F, self.inv_free, self.mass, self.dt, first)
+        if self.contact is not None:
+            body_kinetic, stored, friction, work = self.contact.advance(self.dt, first)
+            kinetic, strain, dissipated, self.external = (kinetic + body_kinetic, strain + stored,
+                                                          dissipated + friction, self.external + work)
         self._check(t, kinetic, strain, dissipated)
         self.n += 1
         if not record:
             return None
         v_n = V_before if first else 0.5 * (V_before + self.V)
-        return State(t, U_n, v_n, kinetic, strain, dissipated, self.external)
+        rigid = None if self.contact is None else self.contact.record.copy()
+        return State(t, U_n, v_n, kinetic, strain, dissipated, self.external, rigid)
 
     def _ramp_velocity(self, t: float) -> None:
         """Held dofs on a ramp move at v (R(t + dt) - R(t)) / dt over this step, so that u = v R(t) at

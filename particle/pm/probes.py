@@ -23,6 +23,7 @@ import numpy as np
 
 from particle.core.crossing import LINE_TOL, bonds_cut_by_line
 from particle.core.scene import PROBE_KINDS, Probe, SceneError
+from .contact import RECORD
 from .model import Model
 from .selection import select
 
@@ -37,6 +38,7 @@ class State:
     strain: float
     dissipated: float
     external: float
+    rigid: np.ndarray | None = None           # the rigid bodies' records (`contact.RECORD` entries each)
 
 
 def particle_stress(model: Model, sn: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -106,6 +108,8 @@ class ProbeSet:
                 parts.append(np.array((s.kinetic, s.strain, s.dissipated, s.external))[idx])
             elif src[0] == "A":
                 parts.append(m.moving.acceleration(s.t)[idx])
+            elif src[0] == "R":
+                parts.append(s.rigid[idx])
             elif src[0] in ("U", "V"):
                 parts.append((s.U if src[0] == "U" else s.V).reshape(-1)[idx])
             else:
@@ -116,7 +120,7 @@ class ProbeSet:
         """The sampled entries as (source code, index) arrays, for records inside compiled steps
         (`kernels.record_state`: 0 energies, 1 prescribed accelerations, 2 U, 3 v, 4 + 2k sn and 5 + 2k
         tau of bond group k), in the order of `sample`."""
-        codes = {"E": 0, "A": 1, "U": 2, "V": 3, "sn": 4, "tau": 5}
+        codes = {"E": 0, "A": 1, "U": 2, "V": 3, "sn": 4, "tau": 5, "R": -1}     # R: never compiled (contact)
         if not self.sources:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
         src = [np.full(len(idx), codes[s[0]] + (2 * s[1] if len(s) > 1 else 0), np.int64)
@@ -162,6 +166,10 @@ def _bond_terms(model: Model, ids: np.ndarray, w_sn: np.ndarray, w_tau: np.ndarr
 def _terms(model: Model, pr: Probe) -> list[Term]:
     """The probe as weighted sums over the state's sources (SI, see Probe.unit)."""
     p, b = model.particles, model.bonds
+    if pr.body is not None:                   # a rigid body's record (`contact.RECORD`)
+        k = list(model.scene.rigid).index(pr.body)
+        entry = {"displacement": 0, "rotation": 2, "velocity": 3, "contact": 6}[pr.kind] + (pr.component == "y")
+        return [(("R",), np.array([RECORD * k + entry]), np.ones(1))]
     if pr.kind == "energy":
         w = [1.0, 1.0, 1.0, -1.0] if pr.component == "error" else [float(k == pr.component) for k in ENERGIES]
         return [(("E",), np.arange(4), np.array(w))]

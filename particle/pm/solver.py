@@ -19,6 +19,7 @@ from particle.core.capabilities import HONOURED, KEYS, NOT_APPLICABLE, Capabilit
 from particle.core.checkpoint import check_shapes
 from particle.core.scene import Probe, Scene, SceneError
 from particle.core.solvers import Solver
+from .contact import limit_dt
 from .effective import effective_moduli, moduli_warnings
 from .frames import frame_data
 from .integrate import Stepper
@@ -69,6 +70,8 @@ class PMStepper:
     def _arrays(self) -> dict[str, np.ndarray]:
         s = self.inner
         out = {"U": s.U, "V": s.V, "f_prev": s.f_prev, "u_prev": s.u_prev}
+        if s.contact is not None:
+            out |= s.contact.arrays()
         for k, g in enumerate(s.model.groups):
             out |= {f"st{k}": g.st, f"sn{k}": g.sn, f"tau{k}": g.tau}
         return out
@@ -101,6 +104,8 @@ def simulate(scene: Scene, out: Path | None = None, progress: bool = True, resum
         except ValueError as exc:
             raise SceneError("--threads", threads, str(exc)) from None
     dt, dt_crit = stable_dt(model)
+    if scene.rigid:
+        dt, dt_crit = limit_dt(model, dt, dt_crit)
     n_steps = max(1, math.ceil(scene.solver.t_end / dt - 1e-9))
     dt = scene.solver.t_end / n_steps
     bookkeeping = {f"energy:{k}": Probe(f"energy:{k}", "energy", None, k) for k in ENERGIES}
@@ -146,6 +151,8 @@ def info(scene: Scene, build_limit: int) -> dict:
     t0 = time.perf_counter()
     model = build_model(scene)
     dt, dt_crit = stable_dt(model)
+    if scene.rigid:
+        dt, dt_crit = limit_dt(model, dt, dt_crit)
     setup = time.perf_counter() - t0
     steps = math.ceil(scene.solver.t_end / dt - 1e-9)
     st = Stepper(model, dt)

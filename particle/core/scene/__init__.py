@@ -12,7 +12,7 @@ from .read import apply_overrides, load_scene, parse_scene
 from .schema import SceneError
 from .types import (
     BETA_RANGE, BOUNDARY, COMPOSITE_KEYS, DERIVED, EDGES, ENERGY_TERMS, KINEMATICS, MATERIAL_CHOICES, MATERIAL_MODELS,
-    MATERIAL_TABLES, METHODS, NAMED_TABLES, PROBE_KINDS, PROBE_NAME, RATE_KINDS, RESERVED_COLUMNS, SOFTENING,
-    SUPPORT_KINDS, WEIGHTS, Body, History, InitialVelocity, Load, Material, Notch, Output, Probe, Scene, Selection,
-    Solver, Support, Symmetry, Weaken,
+    MATERIAL_TABLES, METHODS, NAMED_TABLES, PROBE_KINDS, PROBE_NAME, RATE_KINDS, RESERVED_COLUMNS, RIGID_MOTIONS,
+    RIGID_SHAPES, SOFTENING, SUPPORT_KINDS, WEIGHTS, Body, History, InitialVelocity, Load, Material, Notch, Output,
+    Probe, Rigid, Scene, Selection, Solver, Support, Symmetry, Weaken,
 )

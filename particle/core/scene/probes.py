@@ -6,16 +6,20 @@ import math
 from . import schema as S
 from .geometry import _inside, _line
 from .schema import SceneError
-from .types import ENERGY_TERMS, PROBE_KINDS, PROBE_NAME, RESERVED_COLUMNS, Probe, Support
+from .types import ENERGY_TERMS, PROBE_KINDS, PROBE_NAME, RESERVED_COLUMNS, Probe, Rigid, Support
+
+BODY_KINDS = {"contact": ("x", "y"), "displacement": ("x", "y"), "velocity": ("x", "y"), "rotation": ("z",)}
 
 
-def _probe(name: str, d: dict, box, supports: dict[str, Support]) -> Probe:
+def _probe(name: str, d: dict, box, supports: dict[str, Support], rigid: dict[str, Rigid] | None = None) -> Probe:
     p = f"probes.{name}"
     if not PROBE_NAME.fullmatch(name) or name in RESERVED_COLUMNS:
         raise SceneError(p, name, "a probe name must match [A-Za-z_][A-Za-z0-9_.-]* (a history column) and "
                          f"must not be {', '.join(repr(r) for r in RESERVED_COLUMNS)}")
-    S.keys(d, ("kind", "at", "component", "line", "between", "support"), p)
+    S.keys(d, ("kind", "at", "component", "line", "between", "support", "body"), p)
     kind = S.choice(d, "kind", p, PROBE_KINDS)
+    if kind == "contact" or "body" in d:
+        return _body_probe(name, d, p, kind, rigid or {})
     tol = 1e-9 * max(box[2] - box[0], box[3] - box[1])
     for key, kinds in (("between", ("opening",)), ("support", ("reaction",)), ("line", ("section_force",)),
                        ("at", tuple(k for k in PROBE_KINDS if k not in ("opening", "reaction", "section_force",
@@ -61,3 +65,16 @@ def _probe(name: str, d: dict, box, supports: dict[str, Support]) -> Probe:
              "bond_strain": ("normal_x", "normal_y", "shear_x", "shear_y"),
              "particle_stress": ("xx", "yy", "xy")}[kind]
     return Probe(name, kind, at, S.choice(d, "component", p, comps, comps[0] if len(comps) == 1 else S._MISSING))
+
+
+def _body_probe(name: str, d: dict, p: str, kind: str, rigid: dict[str, Rigid]) -> Probe:
+    """A rigid body's read-out: its contact force (on the particles) [N], displacement, velocity or rotation."""
+    if kind not in BODY_KINDS:
+        raise SceneError(f"{p}.body", d["body"], f"is only for kind = {' | '.join(BODY_KINDS)}")
+    S.keys(d, ("kind", "component", "body"), p)
+    body = S.string(d, "body", p)
+    if body not in rigid:
+        raise SceneError(f"{p}.body", body, f"must name a rigid body: {', '.join(rigid) or '(none defined)'}")
+    comps = BODY_KINDS[kind]
+    return Probe(name, kind, None, S.choice(d, "component", p, comps, comps[0] if len(comps) == 1 else S._MISSING),
+                 body=body)

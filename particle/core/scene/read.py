@@ -14,12 +14,13 @@ from .geometry import _bounding_box, _notch, _support, _symmetry, _weaken
 from .loads import _initial_velocity, _load
 from .materials import _body, _check_bodies, _composite, _material
 from .probes import _probe
+from .rigid import _rigid
 from .schema import SceneError
 from .settings import _output, _solver
 from .types import NAMED_TABLES, Scene
 
 TOP_KEYS = ("title", "units", "materials", "bodies", "supports", "symmetry", "loads", "weaken",
-            "notches", "initial_velocity", "probes", "solver", "output")
+            "notches", "initial_velocity", "probes", "solver", "output", "rigid")
 
 
 def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scene:
@@ -116,11 +117,12 @@ def parse_scene(raw: Any) -> Scene:
     weaken = {n: _weaken(n, w, box) for n, w in _named(raw, "weaken").items()}
     notches = {n: _notch(n, c, box) for n, c in _named(raw, "notches").items()}
     vel = {n: _initial_velocity(n, v, box, bodies) for n, v in _named(raw, "initial_velocity").items()}
-    probes = {n: _probe(n, p, box, supports) for n, p in _named(raw, "probes").items()}
+    rigid = {n: _rigid(n, r) for n, r in _named(raw, "rigid").items()}
+    probes = {n: _probe(n, p, box, supports, rigid) for n, p in _named(raw, "probes").items()}
     output = _output(S.table(raw.get("output", {}), "output"))
     title = S.string(raw, "title", "", "untitled")
     return Scene(title, materials, bodies, supports, symmetry, loads, weaken, vel, probes, solver, output,
-                 notches=notches, raw=raw)
+                 notches=notches, rigid=rigid, raw=raw)
 
 
 def _named(raw: dict, key: str, required: bool = False) -> dict:

@@ -16,14 +16,14 @@ BOUNDARY = ("none", "ghost", "interior_n0", "none_no_images")
 KINEMATICS = ("small", "corotational")
 SUPPORT_KINDS = {"fixed": ("x", "y", "rot"), "pinned": ("x", "y"), "roller": None}
 PROBE_KINDS = ("displacement", "velocity", "rotation", "bond_stress", "bond_strain",
-               "particle_stress", "section_force", "energy", "opening", "reaction")
+               "particle_stress", "section_force", "energy", "opening", "reaction", "contact")
 SOFTENING = ("linear", "exponential")
 ENERGY_TERMS = ("kinetic", "strain", "dissipated", "external", "error")
 EDGES = ("top", "bottom", "left", "right")
 BETA_RANGE = (1.0, 25.0)        # the studies reach 25 (fixed Ar = 25 mm at D = 5 mm)
 PROBE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
 RESERVED_COLUMNS = ("t",)       # history.csv's time column; the energy bookkeeping uses 'energy:*'
-NAMED_TABLES = ("materials", "bodies", "supports", "symmetry", "loads", "weaken", "initial_velocity", "probes")
+NAMED_TABLES = ("materials", "bodies", "supports", "symmetry", "loads", "weaken", "initial_velocity", "probes", "rigid")
 
 DERIVED = "derived"
 # Material models and their parameters: name -> default (None = required; DERIVED = computed).
@@ -39,6 +39,8 @@ MATERIAL_TABLES = {"elastoplastic": ("rate",)}            # table-valued keys, f
 # rate dependence of the yield stress: kind -> parameters (name, default, unit, lower bound (open)).
 # Cowper-Symonds sigma_y,dyn = sigma_y (1 + (rate / D)^(1/q)); the defaults are the usual mild-steel values.
 RATE_KINDS = {"cowper_symonds": (("D", 40.4, "1/s", 0.0), ("q", 5.0, "-", 0.0))}
+RIGID_SHAPES = ("circle", "plate")
+RIGID_MOTIONS = ("fixed", "prescribed", "free")
 COMPOSITE_KEYS = ("model", "concrete", "steel", "bar_area", "E", "nu", "density", "tensile_yield",
                   "compressive_yield", "shear_yield_stress")
 
@@ -164,11 +166,34 @@ class InitialVelocity:
 
 
 @dataclass(frozen=True)
+class Rigid:
+    """A rigid body (scene/rigid.py): a circle of radius `size` or a plate of width `size` with the outward
+    unit normal `normal` of its contact face, at `position` [m]; `motion` fixed | prescribed (velocity v
+    times the ramp of duration velocity_ramp) | free (mass [kg], inertia [kg m2], 0 = no rotation,
+    initial velocity [m/s], gravity [m/s2]); Coulomb `friction` [-]; `penalty` factor on the contact stiffness."""
+    name: str
+    shape: str
+    size: float
+    position: tuple[float, float]
+    motion: str
+    normal: tuple[float, float] = (0.0, 1.0)
+    velocity: tuple[float, float] = (0.0, 0.0)
+    velocity_ramp: float = 0.0
+    mass: float = 0.0
+    inertia: float = 0.0
+    gravity: tuple[float, float] = (0.0, 0.0)
+    friction: float = 0.0
+    penalty: float = 1.0
+
+
+@dataclass(frozen=True)
 class Probe:
     """A named read-out. opening: u(between[1]) - u(between[0]) at the particles (nodes) nearest the two
     points, component x, y or normal (along the unit vector from point 1 to point 2) [m]. reaction:
     the total force that the support `support` exerts on the body through its held dofs in `component`,
-    over the full thickness [N] (a support pushing the body towards -y gives a negative value)."""
+    over the full thickness [N] (a support pushing the body towards -y gives a negative value).
+    contact: the total force that the rigid body `body` exerts on the particles (nodes) [N]; a
+    displacement, velocity or rotation with `body` reads that rigid body's motion."""
     name: str
     kind: str
     at: tuple[float, float] | None
@@ -176,12 +201,13 @@ class Probe:
     line: tuple[str, float] | None = None
     between: tuple[tuple[float, float], tuple[float, float]] | None = None
     support: str | None = None
+    body: str | None = None
 
     @property
     def unit(self) -> str:
         return {"displacement": "m", "velocity": "m/s", "rotation": "rad", "bond_stress": "Pa",
                 "bond_strain": "-", "particle_stress": "Pa", "section_force": "N",
-                "energy": "J", "opening": "m", "reaction": "N"}[self.kind]
+                "energy": "J", "opening": "m", "reaction": "N", "contact": "N"}[self.kind]
 
 
 @dataclass(frozen=True)
@@ -224,6 +250,7 @@ class Scene:
     solver: Solver
     output: Output
     notches: dict[str, Notch] = field(default_factory=dict)
+    rigid: dict[str, Rigid] = field(default_factory=dict)
     raw: dict = field(repr=False, compare=False, default_factory=dict)
 
     @property
