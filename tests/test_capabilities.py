@@ -81,6 +81,12 @@ PROBES = {"displacement": {"at": [0.04, 0.02], "component": "y"}, "velocity": {"
           "reaction": {"support": "s", "component": "y"}}
 BETA4 = setter("solver.beta", 4.0)
 MOVING = setter("supports.s.velocity", [0.0, -0.1])
+RIGID = {"shape": "circle", "radius": 0.01, "position": [0.045, 0.05], "motion": "free", "mass": 1.0,
+         "velocity": [0.0, -1.0]}                           # touching the top at the middle, falling
+WITH_RIGID = setter("rigid.r", RIGID)
+FRICTION = chain(WITH_RIGID, setter("rigid.r.friction", 0.5))
+PRESCRIBED = setter("rigid.r", {"shape": "plate", "width": 0.02, "position": [0.04, 0.04], "motion": "prescribed",
+                                "velocity": [0.0, -1.0]})
 PUSH = chain(setter("loads.p.direction", [-1.0, 0.0]), setter("loads.p.force", 4e4))   # compression, no crack
 
 # key -> (base, variant), each a mutation of base_scene (None: base_scene itself); the variant asks for the
@@ -126,6 +132,21 @@ VARIATIONS = {
     "notches": (None, setter("notches.n", {"from": [0.04, 0.0], "to": [0.04, 0.02]})),
     "weaken": (None, setter("weaken.w", {"line": {"x": 0.045}, "factor": 0.1})),
     **{f"probes.kind={k}": (None, setter("probes.extra", {"kind": k, **spec})) for k, spec in PROBES.items()},
+    "probes.kind=contact": (None, chain(WITH_RIGID, setter("probes.extra", {"kind": "contact", "body": "r",
+                                                                             "component": "y"}))),
+    "probes.body": (WITH_RIGID, chain(WITH_RIGID, setter("probes.extra", {"kind": "velocity", "body": "r",
+                                                                         "component": "y"}))),
+    "rigid.shape=circle": (None, WITH_RIGID),
+    "rigid.shape=plate": (WITH_RIGID, setter("rigid.r", {**{k: v for k, v in RIGID.items() if k != "radius"},
+                                                         "shape": "plate", "width": 0.02, "position": [0.04, 0.04]})),
+    "rigid.motion=free": (None, WITH_RIGID),
+    "rigid.motion=fixed": (None, setter("rigid.r", {"shape": "circle", "radius": 0.01, "position": [0.075, -0.01]})),
+    "rigid.motion=prescribed": (None, PRESCRIBED),
+    "rigid.velocity_ramp": (PRESCRIBED, chain(PRESCRIBED, setter("rigid.r.velocity_ramp", 1e-5))),
+    "rigid.inertia": (FRICTION, chain(FRICTION, setter("rigid.r.inertia", 1e-6))),
+    "rigid.gravity": (WITH_RIGID, chain(WITH_RIGID, setter("rigid.r.gravity", [0.0, -9.81]))),
+    "rigid.friction": (WITH_RIGID, FRICTION),
+    "rigid.penalty": (WITH_RIGID, chain(WITH_RIGID, setter("rigid.r.penalty", 2.0))),
     "solver.beta": (None, BETA4),
     "solver.weight": (BETA4, chain(BETA4, setter("solver.weight", "linear"))),
     "solver.radius_factor": (BETA4, chain(BETA4, setter("solver.radius_factor", 1.5))),

@@ -73,11 +73,10 @@ def asked(scene: Scene, threads: int = 1, resume: bool = False) -> list[tuple[st
     out += [("weaken", f"weaken.{n}", w.factor) for n, w in scene.weaken.items()]
     out += [(f"probes.kind={p.kind}", f"probes.{n}.kind", p.kind) for n, p in scene.probes.items()]
     out += [("probes.body", f"probes.{n}.body", p.body) for n, p in scene.probes.items() if p.body is not None]
-    for name, r in scene.rigid.items():
-        out += [(f"rigid.shape={r.shape}", f"rigid.{name}.shape", r.shape),
-                (f"rigid.motion={r.motion}", f"rigid.{name}.motion", r.motion)]
+    for name, r in scene.rigid.items():             # its options first, then the body (its shape and motion)
         out += [(f"rigid.{k}", f"rigid.{name}.{k}", getattr(r, k)) for k, v in RIGID_OPTIONS.items()
                 if getattr(r, k) != v]
+        out += [(f"rigid.shape={r.shape}", f"rigid.{name}", r.shape), (f"rigid.motion={r.motion}", f"rigid.{name}", r.motion)]
     default_solver, default_output = Solver(), Output()
     for f in SOLVER_FIELDS:
         v = getattr(scene.solver, f)

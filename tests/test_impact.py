@@ -1,0 +1,174 @@
+"""Impact by a rigid body (issue 31): the particle method's penalty contact against closed forms.
+
+- Saint-Venant's rigid mass striking the free end of an elastic bar (`particle.analytic.impact`), a
+  closed form: validation, with a refinement and a mutation (wrong particle mass) that must fail it;
+- a free body resting on a support under gravity: its contact force is its weight on average, its
+  position does not drift, its energy balances (verification: equilibrium of the code against itself);
+- the striker scene runs and writes frames in which the body is seen; bad rigid-body input is refused
+  by name, and the FEM refuses the rigid keys by name.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from particle.analytic.impact import beam_striker, contact_duration, first_contact_peak, saint_venant_stress, saint_venant_velocity
+from particle.analytic.series import Beam
+from particle.core.run import simulate
+from particle.core.scene import SceneError, load_scene, parse_scene
+from particle.pm.perturb import perturbed
+from conftest import ROOT
+
+STRIKER = ROOT / "studies" / "scenes" / "steel_beam_striker.toml"
+L, H, B, E, RHO, M, V = 1.0, 0.05, 0.1, 2e11, 7850.0, 40.0, 1.0
+C = (E / RHO) ** 0.5
+# Max |sigma - sigma_SV| / (rho c V) over 0.1..0.95 of 2L/c, measured: 0.93 % at D = 10 mm, 0.45 % at
+# D = 5 mm (first order: the penalty's rise over ~sqrt(m/k) and the lattice's smeared wave front). The
+# tolerance is the D = 10 mm error with a margin of 1.5 and must halve with D (ratio < 0.6).
+SV_TOL = 0.015
+SV_RATIO = 0.6
+
+
+def bar_scene(spacing: float) -> dict:
+    return {"title": "Saint-Venant bar", "materials": {"s": {"model": "elastic", "E": E, "nu": 0.3, "density": RHO}},
+            "bodies": {"bar": {"origin": [0.0, 0.0], "size": [L, H], "spacing": spacing, "thickness": B,
+                               "material": "s"}},
+            "rigid": {"m": {"shape": "plate", "width": 2 * H, "normal": [1.0, 0.0], "position": [0.0, H / 2],
+                            "motion": "free", "mass": M, "velocity": [V, 0.0]}},
+            "probes": {"f": {"kind": "contact", "body": "m", "component": "x"},
+                       "v": {"kind": "velocity", "body": "m", "component": "x"}},
+            "solver": {"t_end": 2 * L / C}, "output": {"history_every": 1}}
+
+
+def bar_error(spacing: float) -> tuple[float, float, dict]:
+    """(max stress error / rho c V, max velocity error / V) over the window, and the summary."""
+    res = simulate(parse_scene(bar_scene(spacing)), progress=False)
+    t = res.t
+    window = (t > 0.1 * 2 * L / C) & (t < 0.95 * 2 * L / C)
+    sigma = res.columns["f"] / (H * B)
+    ref = saint_venant_stress(t, RHO, E, H * B, M, V)
+    v_ref = saint_venant_velocity(t, RHO, E, H * B, M, V)
+    return (float(np.max(np.abs(sigma - ref)[window])) / (RHO * C * V),
+            float(np.max(np.abs(res.columns["v"] - v_ref)[window])) / V, res.summary)
+
+
+@pytest.mark.validation
+def test_saint_venant_bar_contact_stress_and_refinement():
+    """Closed form (Timoshenko & Goodier §154): sigma = rho c V exp(-rho A c t / M) until 2L/c."""
+    coarse, v_coarse, summary = bar_error(0.01)
+    fine, v_fine, _ = bar_error(0.005)
+    assert coarse < SV_TOL and v_coarse < SV_TOL, (coarse, v_coarse)
+    assert fine < SV_RATIO * coarse, (coarse, fine)
+    assert summary["energy"]["max_rel_error"] < 2e-3
+
+
+@pytest.mark.validation
+def test_saint_venant_fails_on_a_wrong_particle_mass():
+    """Mutation: particles 30 % heavier (rho c up 14 %) must fail the tolerance of the closed form."""
+    with perturbed(mass=1.3):
+        wrong, _, _ = bar_error(0.01)
+    assert wrong > SV_TOL, wrong
+
+
+def resting_scene(t_end: float) -> dict:
+    return {"title": "resting", "materials": {"s": {"model": "elastic", "E": E, "nu": 0.3, "density": RHO}},
+            "bodies": {"block": {"origin": [0.0, 0.0], "size": [0.1, 0.04], "spacing": 0.01, "thickness": B,
+                                 "material": "s"}},
+            "supports": {"floor": {"kind": "fixed", "select": {"edge": "bottom"}}},
+            "rigid": {"w": {"shape": "plate", "width": 0.06, "position": [0.05, 0.04], "motion": "free",
+                            "mass": 100.0, "gravity": [0.0, -9.81]}},
+            "probes": {"f": {"kind": "contact", "body": "w", "component": "y"},
+                       "u": {"kind": "displacement", "body": "w", "component": "y"}},
+            "solver": {"t_end": t_end}, "output": {"history_every": 1}}
+
+
+@pytest.mark.slow
+@pytest.mark.verification
+def test_body_resting_under_gravity_carries_its_weight_without_drift():
+    """Released touching the block, the body oscillates about its rest position; over ~100 periods the
+    mean contact force is its weight (to 1 %), the mean position of the last quarter equals that of
+    the first (to 2 % of the mean), and the energy balances."""
+    res = simulate(parse_scene(resting_scene(0.02)), progress=False)
+    f, u = res.columns["f"], res.columns["u"]
+    weight = 100.0 * 9.81
+    assert abs(-f.mean() - weight) < 0.01 * weight, f.mean()
+    q = len(u) // 4
+    assert abs(u[-q:].mean() - u[:q].mean()) < 0.02 * abs(u.mean()), (u[:q].mean(), u[-q:].mean())
+    assert np.all(f <= 0.0) and res.summary["energy"]["max_rel_error"] < 1e-2
+
+
+# The striker on T1's beam (steel_beam_striker.toml, D = 20 mm, half model) against the Timoshenko series
+# of the beam the beta = 1 lattice is (G/2: `effective_moduli`) coupled to the striker through the same
+# penalty law, K = 2 (touching particles of the half model) E b. Measured (PM against reference): first
+# contact's peak force -4.3 %, its duration +1.6 %, midspan (top) displacement peak before 8 ms +2.5 %
+# at D = 20 mm; -2.4 %, +2.7 %, +2.7 % at D = 10 mm (K doubles with the touching particles). The
+# displacement's and duration's errors do not shrink with D: a model-form part (the lattice's local
+# compliance under the plate and the top fibre against the series' centreline) not split here.
+# Tolerances: twice the D = 20 mm errors, rounded up.
+BEAM_TOL = {"peak": 0.09, "duration": 0.04, "displacement": 0.05}
+
+
+@pytest.mark.slow
+@pytest.mark.validation
+def test_striker_on_t1_beam_against_the_coupled_modal_series():
+    scene = load_scene(STRIKER, ["solver.t_end=8e-3", "output.history_every=1"])
+    res = simulate(scene, progress=False)
+    force, w = -2.0 * res.columns["contact_force"], -res.columns["load_point_v"]
+    body = scene.bodies["beam"]
+    touching = round(0.5 * scene.rigid["striker"].size / body.spacing)
+    beam = Beam(2 * body.size[0], body.size[1], body.thickness, E, 0.3, RHO, shear_scale=0.5)
+    t = np.linspace(0.0, 8e-3, 8001)
+    ref = beam_striker(beam, 2 * scene.rigid["striker"].mass, 5.0, 2 * touching * E * body.thickness, t, tol=1e-7)
+    errors = {"peak": first_contact_peak(force) / first_contact_peak(ref.force) - 1.0,
+              "duration": contact_duration(res.t, force) / contact_duration(ref.t, ref.force) - 1.0,
+              "displacement": w.max() / ref.midspan.max() - 1.0}
+    assert all(abs(errors[k]) < BEAM_TOL[k] for k in BEAM_TOL), errors
+
+
+def test_striker_scene_runs_and_shows_the_body_in_its_frames(tmp_path):
+    import meshio
+    scene = load_scene(STRIKER, ["solver.t_end=2e-4", "output.frames_every=40"])
+    res = simulate(scene, tmp_path, progress=False)
+    assert res.summary["status"] == "complete"
+    assert res.columns["contact_force"][-1] < 0.0          # the striker presses the beam down
+    last = sorted((tmp_path / "frames").glob("*.vtu"))[-1]
+    mesh = meshio.read(last)
+    n = 800
+    assert len(mesh.points) == n + 2 and np.all(mesh.point_data["material"][n:] == -1.0)
+    assert np.allclose(mesh.point_data["displacement"][n:, 1], res.columns["striker_u"][-1], rtol=0.05)
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"radius": 0.01}, "rigid.r.radius"),
+    ({"motion": "free"}, "rigid.r.mass"),
+    ({"motion": "fixed", "gravity": [0.0, -9.81]}, "rigid.r.gravity"),
+    ({"shape": "cone"}, "rigid.r.shape"),
+    ({"friction": -0.1}, "rigid.r.friction"),
+    ({"normal": [0.0, 0.0]}, "rigid.r.normal"),
+])
+def test_bad_rigid_input_is_refused_by_name(change, field):
+    raw = resting_scene(1e-4)
+    raw["rigid"] = {"r": {"shape": "plate", "width": 0.06, "position": [0.05, 0.04], **change}}
+    raw["probes"] = {}
+    with pytest.raises(SceneError) as exc:
+        parse_scene(raw)
+    assert exc.value.field == field and "\n" not in str(exc.value)
+
+
+def test_overlap_and_unknown_body_are_refused_by_name():
+    raw = resting_scene(1e-4)
+    raw["rigid"]["w"]["position"] = [0.05, 0.038]          # 2 mm into the top row
+    with pytest.raises(SceneError, match="rigid.w.position"):
+        simulate(parse_scene(raw), progress=False)
+    raw = resting_scene(1e-4)
+    raw["probes"]["f"]["body"] = "nope"
+    with pytest.raises(SceneError, match="probes.f.body"):
+        parse_scene(raw)
+
+
+def test_the_fem_refuses_rigid_bodies_by_name():
+    raw = resting_scene(1e-4)
+    raw["probes"] = {}
+    raw["solver"]["method"] = "fem"
+    with pytest.raises(SceneError, match=r"rigid\.w.*solver fem"):
+        simulate(parse_scene(raw), progress=False)
