@@ -2,6 +2,8 @@
 
 - Saint-Venant's rigid mass striking the free end of an elastic bar (`particle.analytic.impact`), a
   closed form: validation, with a refinement and a mutation (wrong particle mass) that must fail it;
+- a rigid mass striking the midspan of T1's beam against the beam's Timoshenko modal series coupled to
+  the striker through the same contact law (validation, with a mutation);
 - a free body resting on a support under gravity: its contact force is its weight on average, its
   position does not drift, its energy balances (verification: equilibrium of the code against itself);
 - the striker scene runs and writes frames in which the body is seen; bad rigid-body input is refused
@@ -9,15 +11,17 @@
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
 from particle.analytic.impact import beam_striker, contact_duration, first_contact_peak, saint_venant_stress, saint_venant_velocity
-from particle.analytic.series import Beam
+from particle.analytic.lattice_beam import equivalent_beam, modes_at
 from particle.core.run import simulate
 from particle.core.scene import SceneError, load_scene, parse_scene
 from particle.pm.perturb import perturbed
-from conftest import ROOT
+from conftest import ROOT, T1
 
 STRIKER = ROOT / "studies" / "scenes" / "steel_beam_striker.toml"
 L, H, B, E, RHO, M, V = 1.0, 0.05, 0.1, 2e11, 7850.0, 40.0, 1.0
@@ -98,31 +102,54 @@ def test_body_resting_under_gravity_carries_its_weight_without_drift():
 
 
 # The striker on T1's beam (steel_beam_striker.toml, D = 20 mm, half model) against the Timoshenko series
-# of the beam the beta = 1 lattice is (G/2: `effective_moduli`) coupled to the striker through the same
-# penalty law, K = 2 (touching particles of the half model) E b. Measured (PM against reference): first
-# contact's peak force -4.3 %, its duration +1.6 %, midspan (top) displacement peak before 8 ms +2.5 %
-# at D = 20 mm; -2.4 %, +2.7 %, +2.7 % at D = 10 mm (K doubles with the touching particles). The
-# displacement's and duration's errors do not shrink with D: a model-form part (the lattice's local
-# compliance under the plate and the top fibre against the series' centreline) not split here.
-# Tolerances: twice the D = 20 mm errors, rounded up.
+# of the beam the beta = 1 lattice is in the limit D -> 0 (`lattice_beam.equivalent_beam(limit=True)`:
+# E, G/2 in closed form, the scene's span, midspan), coupled to the striker through the same penalty
+# law, K = 2 (touching particles of the half model) E b, by solve_ivp. Measured, PM against it (first
+# contact's peak force, its duration, the load point's displacement peak before 8 ms): -4.3 %, +1.6 %,
+# +2.5 % at D = 20 mm; -2.4 %, +2.7 %, +2.7 % at D = 10 mm. Duration and displacement do not converge
+# to it with D: a model-form part (the lattice's local compliance under the plate, which a beam has not:
+# the peak force depends on the high modes at the contact point) not split here. The moduli's part in
+# closed form (against the continuum Timoshenko beam, G): -26 %, +24 %, +8.4 %. Tolerances: twice the
+# D = 20 mm errors, rounded up.
 BEAM_TOL = {"peak": 0.09, "duration": 0.04, "displacement": 0.05}
+STRIKE_END = 8e-3
+
+
+@functools.lru_cache(maxsize=None)
+def striker_reference(spacing: float):
+    """The coupled modal series of the lattice-equivalent beam (limit) of T1 at `spacing`."""
+    scene = load_scene(STRIKER, [f"bodies.beam.spacing={spacing}"])
+    body, striker = scene.bodies["beam"], scene.rigid["striker"]
+    touching = round(0.5 * striker.size / spacing)
+    modes = modes_at(*equivalent_beam(load_scene(T1, [f"bodies.beam.spacing={spacing}"]), limit=True))
+    t = np.linspace(0.0, STRIKE_END, 8001)
+    return beam_striker(modes, 2 * striker.mass, -striker.velocity[1], 2 * touching * E * body.thickness, t)
+
+
+def striker_errors(spacing: float = 0.02) -> dict[str, float]:
+    res = simulate(load_scene(STRIKER, [f"bodies.beam.spacing={spacing}", f"solver.t_end={STRIKE_END}",
+                                        "output.history_every=1"]), progress=False)
+    force, w = -2.0 * res.columns["contact_force"], -res.columns["load_point_v"]
+    ref = striker_reference(spacing)
+    return {"peak": first_contact_peak(force) / first_contact_peak(ref.force) - 1.0,
+            "duration": contact_duration(res.t, force) / contact_duration(ref.t, ref.force) - 1.0,
+            "displacement": w.max() / ref.midspan.max() - 1.0}
 
 
 @pytest.mark.slow
 @pytest.mark.validation
 def test_striker_on_t1_beam_against_the_coupled_modal_series():
-    scene = load_scene(STRIKER, ["solver.t_end=8e-3", "output.history_every=1"])
-    res = simulate(scene, progress=False)
-    force, w = -2.0 * res.columns["contact_force"], -res.columns["load_point_v"]
-    body = scene.bodies["beam"]
-    touching = round(0.5 * scene.rigid["striker"].size / body.spacing)
-    beam = Beam(2 * body.size[0], body.size[1], body.thickness, E, 0.3, RHO, shear_scale=0.5)
-    t = np.linspace(0.0, 8e-3, 8001)
-    ref = beam_striker(beam, 2 * scene.rigid["striker"].mass, 5.0, 2 * touching * E * body.thickness, t, tol=1e-7)
-    errors = {"peak": first_contact_peak(force) / first_contact_peak(ref.force) - 1.0,
-              "duration": contact_duration(res.t, force) / contact_duration(ref.t, ref.force) - 1.0,
-              "displacement": w.max() / ref.midspan.max() - 1.0}
+    errors = striker_errors()
     assert all(abs(errors[k]) < BEAM_TOL[k] for k in BEAM_TOL), errors
+
+
+@pytest.mark.slow
+@pytest.mark.validation
+def test_striker_comparison_fails_on_a_wrong_particle_mass():
+    """Mutation: particles 30 % heavier must fail at least one of the tolerances."""
+    with perturbed(mass=1.3):
+        errors = striker_errors()
+    assert any(abs(errors[k]) >= BEAM_TOL[k] for k in BEAM_TOL), errors
 
 
 def test_striker_scene_runs_and_shows_the_body_in_its_frames(tmp_path):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .series import Beam, timoshenko_modes
+from .series import Modes
 
 
 def saint_venant_stress(t: np.ndarray, rho: float, E: float, area: float, mass: float, velocity: float) -> np.ndarray:
@@ -45,11 +45,11 @@ class StrikerResponse:
     modes: int
 
 
-def beam_striker(beam: Beam, mass: float, velocity: float, stiffness: float, t: np.ndarray,
-                 tol: float = 1e-6, rtol: float = 1e-8) -> StrikerResponse:
-    """The striker of mass M [kg] hitting the midspan at `velocity` [m/s] through the contact stiffness
-    K [N/m] (module docstring); the Timoshenko modes down to the static gain `tol` (`timoshenko_modes`)."""
-    modes = timoshenko_modes(beam, tol=tol)
+def beam_striker(modes: Modes, mass: float, velocity: float, stiffness: float, t: np.ndarray,
+                 rtol: float = 1e-8) -> StrikerResponse:
+    """The striker of mass M [kg] hitting the beam at `velocity` [m/s] through the contact stiffness K
+    [N/m] (module docstring); `modes`: frequencies and gains at the contact point (`series.timoshenko_modes`
+    for midspan, `lattice_beam.modes_at` for the lattice's contact particle)."""
     w2, g = modes.omega ** 2, modes.gain
     n = len(w2)
 
