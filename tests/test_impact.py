@@ -16,12 +16,12 @@ import functools
 import numpy as np
 import pytest
 
-from particle.analytic.impact import beam_striker, contact_duration, first_contact_peak, saint_venant_stress, saint_venant_velocity
-from particle.analytic.lattice_beam import equivalent_beam, modes_at
+from particle.analytic.impact import (contact_duration, first_contact_peak, saint_venant_stress, saint_venant_velocity,
+                                      striker_reference)
 from particle.core.run import simulate
 from particle.core.scene import SceneError, load_scene, parse_scene
 from particle.pm.perturb import perturbed
-from conftest import ROOT, T1
+from conftest import ROOT
 
 STRIKER = ROOT / "studies" / "scenes" / "steel_beam_striker.toml"
 L, H, B, E, RHO, M, V = 1.0, 0.05, 0.1, 2e11, 7850.0, 40.0, 1.0
@@ -116,21 +116,15 @@ STRIKE_END = 8e-3
 
 
 @functools.lru_cache(maxsize=None)
-def striker_reference(spacing: float):
-    """The coupled modal series of the lattice-equivalent beam (limit) of T1 at `spacing`."""
-    scene = load_scene(STRIKER, [f"bodies.beam.spacing={spacing}"])
-    body, striker = scene.bodies["beam"], scene.rigid["striker"]
-    touching = round(0.5 * striker.size / spacing)
-    modes = modes_at(*equivalent_beam(load_scene(T1, [f"bodies.beam.spacing={spacing}"]), limit=True))
-    t = np.linspace(0.0, STRIKE_END, 8001)
-    return beam_striker(modes, 2 * striker.mass, -striker.velocity[1], 2 * touching * E * body.thickness, t)
+def reference(spacing: float):
+    return striker_reference(load_scene(STRIKER, [f"bodies.beam.spacing={spacing}"]), np.linspace(0.0, STRIKE_END, 8001))
 
 
 def striker_errors(spacing: float = 0.02) -> dict[str, float]:
     res = simulate(load_scene(STRIKER, [f"bodies.beam.spacing={spacing}", f"solver.t_end={STRIKE_END}",
                                         "output.history_every=1"]), progress=False)
     force, w = -2.0 * res.columns["contact_force"], -res.columns["load_point_v"]
-    ref = striker_reference(spacing)
+    ref = reference(spacing)
     return {"peak": first_contact_peak(force) / first_contact_peak(ref.force) - 1.0,
             "duration": contact_duration(res.t, force) / contact_duration(ref.t, ref.force) - 1.0,
             "displacement": w.max() / ref.midspan.max() - 1.0}
@@ -199,3 +193,13 @@ def test_the_fem_refuses_rigid_bodies_by_name():
     raw["solver"]["method"] = "fem"
     with pytest.raises(SceneError, match=r"rigid\.w.*solver fem"):
         simulate(parse_scene(raw), progress=False)
+
+
+def test_a_resumed_striker_run_equals_the_uninterrupted_one(tmp_path):
+    """The rigid bodies' state and the friction slips are in the checkpoint (`PMStepper._arrays`)."""
+    sets = ["solver.t_end=3e-4", "output.checkpoint_every=37", "rigid.striker.friction=0.3"]
+    full = simulate(load_scene(STRIKER, sets), tmp_path / "full", progress=False)
+    simulate(load_scene(STRIKER, sets), tmp_path / "cut", progress=False)
+    again = simulate(load_scene(STRIKER, sets), tmp_path / "cut", progress=False, resume=True)
+    assert again.summary["status"] == "complete"
+    assert all(np.array_equal(full.columns[k], again.columns[k]) for k in full.columns)

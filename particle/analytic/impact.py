@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from particle.core.scene import Scene
+from .lattice_beam import equivalent_beam, modes_at
 from .series import Modes
 
 
@@ -87,3 +89,17 @@ def first_contact_peak(force: np.ndarray, threshold: float = 1e-3) -> float:
     """The largest force of the first contact (`first_contact`) [N]."""
     a, b = first_contact(force, threshold)
     return float(force[a:b + 1].max()) if b >= a else 0.0
+
+
+def striker_reference(scene: Scene, t: np.ndarray) -> StrikerResponse:
+    """The coupled series (`beam_striker`) of a striker scene: one free plate striker (normal -y) on the
+    midspan of a half model mirrored at x = L/2 (steel_beam_striker.toml). The beam: the limit D -> 0 of the
+    lattice-equivalent beam (`lattice_beam.equivalent_beam(limit=True)`: E and shear_factor G/2 in closed
+    form, the scene's span, midspan); the striker 2 M; K = 2 n E b, n = w / (2D) the particles under the
+    plate's half in the half model, each with the penalty k = penalty E b (`particle.pm.contact`)."""
+    body = next(iter(scene.bodies.values()))
+    striker = next(iter(scene.rigid.values()))
+    n = round(0.5 * striker.size / body.spacing)
+    k = striker.penalty * scene.materials[body.material].E * body.thickness
+    modes = modes_at(*equivalent_beam(scene, limit=True))
+    return beam_striker(modes, 2.0 * striker.mass, -striker.velocity[1], 2.0 * n * k, t)
