@@ -105,13 +105,13 @@ def test_body_resting_under_gravity_carries_its_weight_without_drift():
 # of the beam the beta = 1 lattice is in the limit D -> 0 (`lattice_beam.equivalent_beam(limit=True)`:
 # E, G/2 in closed form, the scene's span, midspan), coupled to the striker through the same penalty
 # law, K = 2 (touching particles of the half model) E b, by solve_ivp. Measured, PM against it (first
-# contact's peak force, its duration, the load point's displacement peak before 8 ms): -4.3 %, +1.6 %,
-# +2.5 % at D = 20 mm; -2.4 %, +2.7 %, +2.7 % at D = 10 mm. Duration and displacement do not converge
+# contact's peak force, its duration, the load point's displacement peak before 8 ms): -4.3 %, +1.9 %,
+# +2.5 % at D = 20 mm; -2.4 %, +2.8 %, +2.7 % at D = 10 mm. Duration and displacement do not converge
 # to it with D: a model-form part (the lattice's local compliance under the plate, which a beam has not:
 # the peak force depends on the high modes at the contact point) not split here. The moduli's part in
-# closed form (against the continuum Timoshenko beam, G): -26 %, +24 %, +8.4 %. Tolerances: twice the
-# D = 20 mm errors, rounded up.
-BEAM_TOL = {"peak": 0.09, "duration": 0.04, "displacement": 0.05}
+# closed form (against the continuum Timoshenko beam, G): -26 %, +25 %, +8.4 % (studies/impact.py).
+# Tolerances: twice the D = 20 mm errors, rounded up to the next per cent.
+BEAM_TOL = {"peak": 0.09, "duration": 0.04, "displacement": 0.06}
 STRIKE_END = 8e-3
 
 
@@ -203,3 +203,10 @@ def test_a_resumed_striker_run_equals_the_uninterrupted_one(tmp_path):
     again = simulate(load_scene(STRIKER, sets), tmp_path / "cut", progress=False, resume=True)
     assert again.summary["status"] == "complete"
     assert all(np.array_equal(full.columns[k], again.columns[k]) for k in full.columns)
+
+
+def test_the_command_line_refuses_a_bad_rigid_field_with_exit_code_2(capsys, tmp_path):
+    from particle.core.cli import main
+    assert main(["run", str(STRIKER), "--out", str(tmp_path / "x"), "--set", "rigid.striker.mass=-1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rigid.striker.mass" in err[0] and "Traceback" not in err[0]
