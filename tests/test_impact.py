@@ -210,3 +210,19 @@ def test_the_command_line_refuses_a_bad_rigid_field_with_exit_code_2(capsys, tmp
     assert main(["run", str(STRIKER), "--out", str(tmp_path / "x"), "--set", "rigid.striker.mass=-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "rigid.striker.mass" in err[0] and "Traceback" not in err[0]
+
+
+def test_the_contact_stiffness_limits_the_time_step():
+    """dt_crit = 2 / sqrt(omega_max^2 + omega_c^2): with a penalty 100 times stiffer omega_c^2 = 100 k/m
+    dominates (2 / sqrt(100 k/m) = 3.96e-7 s; measured dt_crit 1.56e-6 -> 3.78e-7 s), the run at safety 0.95
+    stays finite and complete, and a solver.dt above the limit is refused by name."""
+    def run(penalty: float, **solver):
+        raw = bar_scene(0.01)
+        raw["rigid"]["m"]["penalty"] = penalty
+        raw["solver"] |= {"t_end": 1e-4, **solver}
+        return simulate(parse_scene(raw), progress=False)
+    soft, stiff = run(1.0), run(100.0, safety=0.95)
+    assert stiff.summary["status"] == "complete" and np.all(np.isfinite(stiff.columns["f"]))
+    assert stiff.summary["dt_crit"] < 0.3 * soft.summary["dt_crit"]
+    with pytest.raises(SceneError, match="solver.dt.*rigid bodies' contact"):
+        run(100.0, dt=0.5 * soft.summary["dt_crit"])
