@@ -226,3 +226,18 @@ def test_the_contact_stiffness_limits_the_time_step():
     assert stiff.summary["dt_crit"] < 0.3 * soft.summary["dt_crit"]
     with pytest.raises(SceneError, match="solver.dt.*rigid bodies' contact"):
         run(100.0, dt=0.5 * soft.summary["dt_crit"])
+
+
+@pytest.mark.verification
+def test_a_prescribed_plate_does_the_work_the_block_stores():
+    """A plate pressed into the block at 0.5 m/s and dragged along it at 1 m/s (ramp 0.2 ms, mu = 0.3): the
+    work of the prescribed motion (trapezoidal, on the force the plate exerts) balances kinetic + strain +
+    friction work."""
+    raw = resting_scene(4e-4)
+    raw["rigid"] = {"w": {"shape": "plate", "width": 0.06, "position": [0.05, 0.04], "motion": "prescribed",
+                          "velocity": [1.0, -0.5], "velocity_ramp": 2e-4, "friction": 0.3}}
+    raw["probes"] = {"f": {"kind": "contact", "body": "w", "component": "y"},
+                     "e": {"kind": "energy", "component": "external"}}
+    res = simulate(parse_scene(raw), progress=False)
+    assert res.columns["e"][-1] > 0.0 and res.summary["energy"]["dissipated"] > 0.0
+    assert res.summary["energy"]["max_rel_error"] < 1e-2, res.summary["energy"]

@@ -33,6 +33,7 @@ import numpy as np
 
 from particle.core.ramp import ramp, ramp_integral
 from particle.core.scene import Rigid, Scene, SceneError
+from .model import Model
 
 # per-body state vector: position (c_x, c_y, theta), velocity (v(n - 1/2) between steps), force and torque
 # on the body at t_n, its external work up to t_n and the part of it reported, friction work, stored
@@ -67,7 +68,7 @@ def omega_squared(scene: Scene, mass: np.ndarray, material: np.ndarray, names: t
     return out
 
 
-def limit_dt(model, dt: float, dt_crit: float) -> tuple[float, float]:
+def limit_dt(model: Model, dt: float, dt_crit: float) -> tuple[float, float]:
     """(dt, dt_crit) with the contact: dt_crit = 2 / sqrt(omega_max^2 + omega_c^2); the scene's dt refused
     above it, else dt = min(dt, safety dt_crit)."""
     scene, p = model.scene, model.particles
@@ -89,7 +90,7 @@ def _rotate(v: np.ndarray, theta: float) -> np.ndarray:
 class Contact:
     """The rigid bodies of a model and their contact with its particles (module docstring)."""
 
-    def __init__(self, model):
+    def __init__(self, model: Model):
         scene, p = model.scene, model.particles
         self.scene, self.X, self.r = scene, p.x, 0.5 * p.spacing
         self.bodies = list(scene.rigid.values())
@@ -101,7 +102,6 @@ class Contact:
             st[VEL:VEL + 2] = b.velocity if b.velocity_ramp == 0.0 else (0.0, 0.0)
             st[C_PREV:C_PREV + 2] = b.position
         self.record = np.zeros(RECORD * len(self.bodies))
-        self.inside = [np.zeros(0, np.int64) for _ in self.bodies]
         for k, b in enumerate(self.bodies):
             idx, g, _, _ = self._gaps(k, self.X)
             if len(idx) and g.min() < -1e-9 * p.spacing:
@@ -164,7 +164,6 @@ class Contact:
                 if not first:
                     st[WORK] += 0.5 * float((st[P_PREV:P_PREV + 2] + total) @ (st[POS:POS + 2] - st[C_PREV:C_PREV + 2]))
                 st[P_PREV:P_PREV + 2], st[C_PREV:C_PREV + 2] = total, st[POS:POS + 2]
-            self.inside[k] = idx
 
     def advance(self, dt: float, first: bool) -> tuple[float, float, float, float]:
         """Advance the free bodies from t_n to t_(n+1); fill the records at t_n; return the bodies' kinetic

@@ -3,7 +3,7 @@
 - `schema`: typed readers that name the field they refuse (`SceneError`);
 - `types`: the records (frozen dataclasses) and the values each field allows;
 - `read`: TOML text and ``--set dotted.path=value`` overrides (value parsed as TOML) -> `parse_scene`;
-- `materials`, `geometry`, `loads`, `probes`, `settings`: the validation of each table.
+- `materials`, `geometry`, `loads`, `probes`, `settings`, `rigid`: the validation of each table.
 
 Every other module receives a `Scene` and never reads TOML or re-validates. This package's names are
 imported from here (`from particle.core.scene import Scene, load_scene`).
