@@ -38,4 +38,4 @@ def dissipated(kappa: np.ndarray, law: Law, f_t: float, G_F: float, K0: float) -
     w0 = f_t / K0
     k = np.maximum(kappa, 0.0)
     work = 0.5 * K0 * np.minimum(k, w0) ** 2 + law.work(np.maximum(k - w0, 0.0), f_t, G_F)
-    return work - 0.5 * envelope(k, law, f_t, G_F, K0)[0] * k
+    return np.where(k > w0, work - 0.5 * envelope(k, law, f_t, G_F, K0)[0] * k, 0.0)

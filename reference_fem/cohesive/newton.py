@@ -12,7 +12,7 @@ import pandas as pd
 
 from particle.core.scene import SceneError
 
-from .interface import dissipated, traction
+from .interface import dissipated, envelope, traction
 from .laws import LAWS
 from .model import MAX_ITER, TOL, Model
 
@@ -88,6 +88,7 @@ def trace(m: Model, cmod_max: float, steps: int) -> tuple[pd.DataFrame, dict]:
     curve = pd.DataFrame(rows, columns=list(COLUMNS))
     k = int(curve.load_N.idxmax())
     stored = 0.5 * u @ (m.S @ u) + 0.5 * _cohesive(m, u, kappa)[0] @ u
+    separated = (kappa > b.f_t / m.K0) & (envelope(kappa, law, b.f_t, b.G_F, m.K0)[0] == 0.0)
     summary = {"law": b.law, "law_source": law.source, "element": m.element, "h_m": m.h,
                "n_elements": m.n_elements, "n_dofs": m.n_dofs, "n_interface_pairs": len(m.area),
                "peak_load_N": float(curve.load_N[k]), "cmod_at_peak_m": float(curve.cmod_m[k]),
@@ -95,6 +96,7 @@ def trace(m: Model, cmod_max: float, steps: int) -> tuple[pd.DataFrame, dict]:
                "steps": len(rows) - 1, "step_cuts": cuts, "newton_iterations": total,
                "max_newton_iterations": int(curve.newton_iterations.max()),
                "final_load_N": float(P), "final_dissipated_J": rows[-1][3], "final_external_work_J": rows[-1][4],
-               "final_stored_energy_J": float(stored), "fracture_energy_times_ligament_J": b.G_F * b.thickness * b.ligament,
+               "final_stored_energy_J": float(stored), "separated_area_m2": float(m.area[separated].sum()),
+               "ligament_area_m2": b.thickness * b.ligament, "fracture_energy_times_ligament_J": b.G_F * b.thickness * b.ligament,
                "penalty_Pa_per_m": m.K0, "node_offsets_m": m.offsets}
     return curve, summary
