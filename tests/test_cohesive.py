@@ -116,28 +116,25 @@ def test_elastic_cmod_compliance_matches_tadas_handbook(a_over_w, h):
 @pytest.mark.slow
 @pytest.mark.parametrize("mutation", [
     "materials.concrete.E=3.550e10",        # E' = E / (1 - nu^2): plane strain instead of plane stress
-    "supports.right.kind='pinned'",          # both supports hold x: the beam is restrained like an arch
+    "supports.right={kind='pinned', select={edge='bottom', span=[0.2125,0.2125]}}",   # both hold x: an arch
 ])
 def test_the_compliance_check_fails_on_a_wrong_model(mutation):
     c = _compliance(_senb(0.3, mutation), 0.0025)
     assert abs(c / tada_cmod_compliance(0.3, 3.7e10) - 1.0) > TADA_TOL
 
 
-def _energy(law: str, h: float) -> dict:
-    return run(load_scene(B4), law, h, cmod_max=2e-3, steps=400)[1]
-
-
 @pytest.mark.verification
 @pytest.mark.parametrize("law", ["linear", *(pytest.param(k, marks=pytest.mark.slow)
                                              for k in ("fib_mc2010", "petersson1981", "chr1986"))])
 def test_work_to_full_separation_is_the_fracture_energy_of_the_ligament(law):
-    """At CMOD 2 mm every point of the ligament is separated except the contact under the load (at most one
-    element, h); the work of the load (trapezoid over the path) is G_F per separated area (CHR: its
-    W(w_c) = 1.0008 G_F), and equals dissipated + stored energy."""
-    h = 0.005
-    s = _energy(law, h)
-    g_f = LAWS[law].work(np.array(np.inf if law == "exponential" else LAWS[law].w_c(F_T, G_F)), F_T, G_F)
-    assert s["separated_area_m2"] >= s["ligament_area_m2"] - 0.05 * h
+    """At CMOD = 25 w_c the load is gone and every face node of the ligament is separated except the one under
+    the load (in contact; its Simpson weight h / 6 on quad2): the work of the load (trapezoid over the path)
+    is G_F per separated area (CHR: its W(w_c) = 1.0008 G_F), and equals dissipated + stored energy."""
+    h, wc = 0.005, LAWS[law].w_c(F_T, G_F)
+    s = run(load_scene(B4), law, h, cmod_max=25.0 * wc, steps=1000)[1]
+    assert abs(s["final_load_N"]) < 1e-6 * s["peak_load_N"]
+    assert s["ligament_area_m2"] - s["separated_area_m2"] == pytest.approx(0.05 * h / 6.0, rel=1e-9)
+    g_f = float(LAWS[law].work(np.array(wc), F_T, G_F))
     assert s["final_external_work_J"] == pytest.approx(g_f * s["separated_area_m2"], rel=5e-3)
     assert s["final_dissipated_J"] + s["final_stored_energy_J"] == pytest.approx(s["final_external_work_J"], rel=5e-3)
 
