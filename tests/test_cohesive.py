@@ -115,7 +115,7 @@ def test_elastic_cmod_compliance_matches_tadas_handbook(a_over_w, h):
 @pytest.mark.validation
 @pytest.mark.slow
 @pytest.mark.parametrize("mutation", [
-    "materials.concrete.E=3.550e10",        # E' = E / (1 - nu^2): plane strain instead of plane stress
+    "materials.concrete.E=3.854e10",        # E / (1 - nu^2): the plane-strain modulus instead of plane stress
     "supports.right={kind='pinned', select={edge='bottom', span=[0.2125,0.2125]}}",   # both hold x: an arch
 ])
 def test_the_compliance_check_fails_on_a_wrong_model(mutation):
