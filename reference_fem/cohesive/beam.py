@@ -117,6 +117,10 @@ def read_beam(scene: Scene, law: str | None = None, probe: str = "cmod") -> Beam
     if probe not in scene.probes or scene.probes[probe].kind != "opening" or scene.probes[probe].component != "x":
         raise SceneError(f"probes.{probe}", probe in scene.probes and scene.probes[probe].kind,
                          "the cohesive reference needs an opening probe with component 'x' (the CMOD)")
+    (ax, _), (bx, _) = scene.probes[probe].between
+    if not ax <= x_n <= bx or ax == bx:
+        raise SceneError(f"probes.{probe}.between", [list(p) for p in scene.probes[probe].between],
+                         f"the first point must lie left of the crack line x = {x_n:.6g} m, the second right of it")
     return Beam(body.origin, body.size, body.thickness, x_n, ((y_lo, y_hi),), tuple(supports), loads[0][0],
                 loads[0][1], scene.probes[probe].between, mat.E, mat.nu, mat.params["tensile_strength"],
                 mat.params["fracture_energy"], name)

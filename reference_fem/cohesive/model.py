@@ -54,10 +54,12 @@ class Part:
     comp: np.ndarray      # (n_dofs,) 0 = x, 1 = y
     offset: int
 
-    def dof(self, at, c: int) -> int:
-        """Global index of the component c dof nearest `at`."""
+    def dof(self, at, c: int) -> tuple[int, float]:
+        """Global index of the component c dof nearest `at`, and its distance from `at` [m]."""
         own = np.flatnonzero(self.comp == c)
-        return self.offset + int(own[np.argmin(np.hypot(*(self.locs[own] - np.asarray(at)).T))])
+        dist = np.hypot(*(self.locs[own] - np.asarray(at)).T)
+        k = int(np.argmin(dist))
+        return self.offset + int(own[k]), float(dist[k])
 
     def line(self, x: float, c: int) -> tuple[np.ndarray, np.ndarray]:
         """(y, global dof) of the component c dofs on the line x, sorted by y."""
@@ -116,20 +118,28 @@ def build(beam: Beam, h: float, element: str = "quad2") -> Model:
     lam = 2.0 * lam * mu / (lam + 2.0 * mu)                       # plane stress
     K = sp.block_diag([fe.asm(linear_elasticity(lam, mu), p.basis) * beam.thickness for p in (left, right)],
                       format="csr")
-    side = lambda at, first=True: left if at[0] < beam.x_n or (at[0] == beam.x_n and first) else right
-    fixed, offsets = [], {}
-    for p in beam.supports:
-        fixed += [side(p.at).dof(p.at, c) for c in p.dofs]
-        offsets[p.name] = float(np.hypot(*(side(p.at).locs[fixed[-1] - side(p.at).offset] - p.at)))
+
+    def nearest(name: str, at, c: int, first: bool = True) -> int:
+        """The dof nearest `at` on its side of the crack line (on the line: left if `first`)."""
+        part = left if at[0] < beam.x_n or (at[0] == beam.x_n and first) else right
+        dof, offsets[name] = part.dof(at, c)
+        return dof
+
+    offsets: dict[str, float] = {}
+    fixed = [nearest(p.name, p.at, c) for p in beam.supports for c in p.dofs]
     on_line = abs(beam.load.at[0] - beam.x_n) <= 1e-12 * lx
-    load = [q.dof(beam.load.at, beam.load.dofs[0]) for q in ((left, right) if on_line else (side(beam.load.at),))]
-    cmod = [side(beam.cmod[0], True).dof(beam.cmod[0], 0), side(beam.cmod[1], False).dof(beam.cmod[1], 0)]
+    load = [nearest("load", beam.load.at, beam.load.dofs[0], first)
+            for first in ((True, False) if on_line else (True,))]
+    cmod = [nearest("cmod_0", beam.cmod[0], 0, True), nearest("cmod_1", beam.cmod[1], 0, False)]
     (yl, lx_), (_, rx) = left.line(beam.x_n, 0), right.line(beam.x_n, 0)
     (_, ly_), (_, ry) = left.line(beam.x_n, 1), right.line(beam.x_n, 1)
     wts = _weights(ys, yl, beam, element)
     keep = wts > 0.0
     pair_dofs = np.stack([lx_, rx, ly_, ry], axis=1)[keep]
     B = np.unique(np.concatenate([pair_dofs.ravel(), load, cmod]))
+    if np.intersect1d(B, fixed).size:
+        raise SceneError("supports", [p.name for p in beam.supports], "a support on the ligament, the load or a "
+                         "CMOD point is not implemented by the cohesive reference")
     free = np.setdiff1d(np.arange(K.shape[0]), fixed)
     inner = np.setdiff1d(free, B)
     lu = splu(K[inner][:, inner].tocsc())
@@ -142,9 +152,6 @@ def build(beam: Beam, h: float, element: str = "quad2") -> Model:
     c = np.zeros(len(B))
     c[where[cmod[1]]] += 1.0
     c[where[cmod[0]]] -= 1.0
-    for name, at, q, d in (("load", beam.load.at, load[0], left if on_line else side(beam.load.at)),
-                           ("cmod_0", beam.cmod[0], cmod[0], side(beam.cmod[0], True)),
-                           ("cmod_1", beam.cmod[1], cmod[1], side(beam.cmod[1], False))):
-        offsets[name] = float(np.hypot(*(d.locs[q - d.offset] - at)))
-    return Model(beam, element, h, sum(p.basis.mesh.t.shape[1] for p in (left, right)), K.shape[0], 0.5 * (S + S.T), g, c, np.vectorize(where.get)(pair_dofs), wts[keep] * beam.thickness,
-                 PENALTY * beam.E / ly, offsets)
+    n_el = sum(p.basis.mesh.t.shape[1] for p in (left, right))
+    return Model(beam, element, h, n_el, K.shape[0], 0.5 * (S + S.T), g, c, np.vectorize(where.get)(pair_dofs),
+                 wts[keep] * beam.thickness, PENALTY * beam.E / ly, offsets)

@@ -97,6 +97,7 @@ def trace(m: Model, cmod_max: float, steps: int) -> tuple[pd.DataFrame, dict]:
                "max_newton_iterations": int(curve.newton_iterations.max()),
                "final_load_N": float(P), "final_dissipated_J": rows[-1][3], "final_external_work_J": rows[-1][4],
                "final_stored_energy_J": float(stored), "separated_area_m2": float(m.area[separated].sum()),
-               "ligament_area_m2": b.thickness * b.ligament, "fracture_energy_times_ligament_J": b.G_F * b.thickness * b.ligament,
+               "ligament_area_m2": b.thickness * b.ligament,
+               "fracture_energy_times_ligament_J": b.G_F * b.thickness * b.ligament,
                "penalty_Pa_per_m": m.K0, "node_offsets_m": m.offsets}
     return curve, summary
