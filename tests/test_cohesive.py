@@ -140,6 +140,19 @@ def test_work_to_full_separation_is_the_fracture_energy_of_the_ligament(law):
 
 
 @pytest.mark.verification
+def test_an_off_centre_notch_and_its_mirror_image_carry_the_same_load():
+    """Notch 10 mm left or right of the load (B4 otherwise, CMOD 10 mm either side of the notch): mirror
+    images, so the same curve (the two sides of the crack line, the load off the line, nothing B4-specific)."""
+    curves = []
+    for xn in (0.0775, 0.0975):
+        scene = load_scene(B4, [f"notches.midspan.from=[{xn},0.0]", f"notches.midspan.to=[{xn},0.025]",
+                                f"probes.cmod.between=[[{xn - 0.01},0.0],[{xn + 0.01},0.0]]"])
+        curves.append(load_cmod(scene, "linear", 0.005, steps=100))
+    assert curves[0].load_N.max() > 1.1 * load_cmod(load_scene(B4), "linear", 0.005, steps=100).load_N.max()
+    assert np.allclose(curves[0].load_N, curves[1].load_N, rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.verification
 @pytest.mark.slow
 def test_the_b4_peak_converges_under_refinement():
     """Linear law, quad2, h = 5, 2.5, 1.25 mm: the numerical uncertainty of the finest peak (GCI, or 3 x the
