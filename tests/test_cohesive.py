@@ -181,6 +181,8 @@ def test_command_line_writes_the_curve_and_the_summary(tmp_path):
 
 @pytest.mark.parametrize("args, field", [
     (["--law", "linear", "--set", "supports.left.kind='fixed'"], "supports.left.kind"),
+    (["--law", "trilinear"], "--law"),
+    (["--element", "tri1"], "--element"),
     (["--set", "materials.concrete.softening='exponential'", "--h", "-1"], "--h"),
     (["--set", "notches.midspan.to=[0.0875,0.0]", "--set", "notches.midspan.from=[0.05,0.0]"], "notches.midspan"),
 ])

@@ -93,7 +93,7 @@ def trace(m: Model, cmod_max: float, steps: int) -> tuple[pd.DataFrame, dict]:
                "n_elements": m.n_elements, "n_dofs": m.n_dofs, "n_interface_pairs": len(m.area),
                "peak_load_N": float(curve.load_N[k]), "cmod_at_peak_m": float(curve.cmod_m[k]),
                "load_point_displacement_at_peak_m": float(curve.load_point_displacement_m[k]),
-               "steps": len(rows) - 1, "step_cuts": cuts, "newton_iterations": total,
+               "cmod_step_m": full, "steps": len(rows) - 1, "step_cuts": cuts, "newton_iterations": total,
                "max_newton_iterations": int(curve.newton_iterations.max()),
                "final_load_N": float(P), "final_dissipated_J": rows[-1][3], "final_external_work_J": rows[-1][4],
                "final_stored_energy_J": float(stored), "separated_area_m2": float(m.area[separated].sum()),
