@@ -4,11 +4,12 @@ Each law takes the opening w [m] (array), the tensile strength f_t [Pa] and the 
 and gives the traction sigma(w) [Pa], its tangent dsigma/dw [Pa/m] and the work W(w) = int_0^w sigma dw'
 [J/m2], closed form; W(w_c) = G_F (exponential: W(inf) = G_F). sigma = 0 for w >= w_c.
 
-- linear (Hillerborg, Modeer & Petersson 1976, Cem. Concr. Res. 6, 773-782):
+- linear (Hillerborg, Modeer & Petersson 1976, Cem. Concr. Res. 6, 773-781):
   sigma = f_t (1 - w / w_c), w_c = 2 G_F / f_t.
-- exponential (e.g. Planas, Elices, Guinea & Gomez 2003, Comprehensive Structural Integrity 3, 115):
+- exponential (e.g. Bazant & Planas 1998, Fracture and Size Effect in Concrete and Other Quasibrittle
+  Materials, CRC Press, ch. 7):
   sigma = f_t exp(-f_t w / G_F), w_c = inf.
-- fib_mc2010: bilinear law of fib Model Code 2010 (fib Bulletin 65/66, 2012, 5.1.5.2, eq. 5.1-9):
+- fib_mc2010: bilinear law of fib Model Code 2010 (fib Bulletins 65/66, 2012, 5.1.5.2):
   sigma = f_t (1 - 0.8 w / w_1) for w <= w_1, f_t (0.25 - 0.05 w / w_1) for w_1 < w <= w_c,
   w_1 = G_F / f_t, w_c = 5 G_F / f_t (the kink at 0.2 f_t).
 - petersson1981: bilinear law of Petersson (1981), Report TVBM-1006, Lund Institute of Technology:
@@ -100,7 +101,7 @@ def _chr_work(w, f_t, G_F):
 LAWS: dict[str, Law] = {
     "linear": Law(*_polyline((0.0, 2.0), (1.0, 0.0)), source="Hillerborg, Modeer & Petersson (1976)"),
     "exponential": Law(_exp_stress, _exp_work, lambda f_t, G_F: np.inf,
-                       source="Planas, Elices, Guinea & Gomez (2003)"),
+                       source="Bazant & Planas (1998)"),
     "fib_mc2010": Law(*_polyline((0.0, 1.0, 5.0), (1.0, 0.2, 0.0)), source="fib Model Code 2010, 5.1.5.2"),
     "petersson1981": Law(*_polyline((0.0, 0.8, 3.6), (1.0, 1.0 / 3.0, 0.0)), source="Petersson (1981)"),
     "chr1986": Law(_chr_stress, _chr_work, lambda f_t, G_F: CHR_WC * G_F / f_t,
