@@ -31,7 +31,6 @@ from skfem.models.elasticity import lame_parameters, linear_elasticity
 from particle.core.scene import SceneError
 
 from .beam import Beam
-from .laws import LAWS
 
 ELEMENTS = {"quad1": fe.ElementQuad1, "quad2": fe.ElementQuad2}
 PENALTY = 1.0e4          # K0 = PENALTY * E / depth [Pa/m]
