@@ -10,7 +10,7 @@ import pytest
 from particle.core.run import simulate as drive
 from particle.core.scene import SceneError, load_scene, parse_scene
 from reference_fem.solve import build_model, simulate
-from tests.conftest import SCENES
+from conftest import SCENES
 
 PLATE = SCENES / "tension_plate.toml"
 PLASTIC = SCENES / "steel_beam_plastic.toml"
@@ -184,7 +184,7 @@ def test_sigterm_leaves_an_interrupted_summary_and_the_history(tmp_path):
     import sys
     import time
 
-    from tests.conftest import ROOT
+    from conftest import ROOT
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "particle.core.cli", "run", str(PLATE), "--solver", "fem", "--quiet",
                              "--out", str(out), "--set", "solver.elastic=true", "--set", "solver.t_end=10.0",
