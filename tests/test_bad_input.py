@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from particle.core.cli import main
-from particle.core.output import read_history
+from particle.core.output import read_history, read_units
 from particle.core.run import simulate
 from particle.core.scene import BETA_RANGE, SceneError, load_scene, parse_scene
 from particle.core.scene import schema as S
@@ -132,8 +132,8 @@ def test_every_probe_kind_round_trips_through_read_history(tmp_path):
     assert np.allclose(h["t"], res.t, rtol=1e-9, atol=0)
     for name in raw["probes"]:
         assert np.allclose(h[name], res.columns[name], rtol=1e-9, atol=1e-300), name
-    units = (tmp_path / "history.csv").read_text().splitlines()[0]
-    assert "energy.kinetic-v_1=J" in units and "displacement.y-v_1=m" in units
+    units = read_units(tmp_path / "history.csv")
+    assert units["energy.kinetic-v_1"] == "J" and units["displacement.y-v_1"] == "m" and units["t"] == "s"
 
 
 # --- 10. smaller fixes -------------------------------------------------------------------------------

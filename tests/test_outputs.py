@@ -5,11 +5,12 @@ import signal
 import threading
 
 import numpy as np
+import pandas as pd
 import pytest
 import pyvista as pv
 
 from particle.core.cli import main
-from particle.core.output import read_history
+from particle.core.output import read_history, read_units
 from particle.core.run import simulate
 from particle.core.scene import load_scene
 from conftest import T1
@@ -28,14 +29,35 @@ def run_dir(tmp_path_factory):
 
 
 def test_history_has_t_and_every_probe_with_units(run_dir):
-    text = (run_dir / "history.csv").read_text().splitlines()
-    assert text[0].startswith("# units: t=s, load_point_v=m")
     df = read_history(run_dir / "history.csv")
     scene = load_scene(T1)
     assert list(df.columns) == ["t", *scene.probes]
     assert df["t"].iloc[-1] == pytest.approx(0.004)
     assert np.all(np.isfinite(df.to_numpy()))
     assert df["load_point_v"].min() < 0          # the beam moves down under the pulse
+
+
+@pytest.mark.parametrize("solver", ["pm", "dem", "fem"])
+def test_plain_pandas_reads_numeric_history_and_the_units_sidecar(solver, tmp_path):
+    out = tmp_path / solver
+    args = ["run", str(T1), "--out", str(out), "--quiet", "--solver", solver]
+    for o in [*QUICK, "output.frames_every=0"]:
+        args += ["--set", o]
+    assert main(args) == 0
+    df = pd.read_csv(out / "history.csv")                 # no options: what a newcomer types
+    names = ["t", *load_scene(T1).probes]
+    assert list(df.columns) == names
+    assert all(pd.api.types.is_float_dtype(df[c]) for c in names) and len(df) > 2
+    units = json.loads((out / "history.units.json").read_text())
+    assert units == read_units(out / "history.csv") and list(units) == names
+    assert units["t"] == "s" and units["load_point_v"] == "m"
+
+
+def test_read_units_and_read_history_take_an_old_history_with_a_units_line(tmp_path):
+    old = tmp_path / "history.csv"
+    old.write_text("# units: t=s, a=m, b.c-d=N\nt,a,b.c-d\n0,1,2\n0.5,3,4\n")
+    assert read_units(old) == {"t": "s", "a": "m", "b.c-d": "N"}
+    assert list(read_history(old).columns) == ["t", "a", "b.c-d"] and read_history(old)["a"].tolist() == [1, 3]
 
 
 def test_summary_is_complete_and_names_the_model_choices(run_dir):

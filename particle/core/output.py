@@ -49,22 +49,41 @@ def atomic_write_text(path: str | Path, text: str, sync: bool = True) -> None:
     atomic_write_bytes(path, text.encode(), sync)
 
 
+def units_path(path: str | Path) -> Path:
+    """The units sidecar of a history file: history.csv -> history.units.json."""
+    path = Path(path)
+    return path.with_name(path.stem + ".units.json")
+
+
 def write_history(path: str | Path, t: np.ndarray, columns: Mapping[str, np.ndarray],
                   units: Mapping[str, str]) -> None:
-    """CSV: a '# units:' comment line, a header `t,<probe>,...`, one row per recorded step (SI)."""
+    """CSV that a plain `pandas.read_csv` reads: a header `t,<probe>,...` (the probe names), one row of
+    numbers per recorded step (SI). The units go to the sidecar `history.units.json`
+    ({"t": "s", "<probe>": "<unit>", ...}), written first."""
     names = list(columns)
-    unit_line = "# units: t=s" + "".join(f", {n}={units[n]}" for n in names)
     data = np.column_stack([np.asarray(t, float)] + [np.asarray(columns[n], float) for n in names]) \
         if len(t) else np.zeros((0, 1 + len(names)))
     row = ",".join(["%.10g"] * data.shape[1]) + "\n"
     body = (row * len(data)) % tuple(data.ravel().tolist())      # one C-level format of every row
-    atomic_write_text(path, unit_line + "\n" + ",".join(["t", *names]) + "\n" + body)
+    atomic_write_text(units_path(path), json.dumps({"t": "s", **{n: units[n] for n in names}}, indent=1) + "\n")
+    atomic_write_text(path, ",".join(["t", *names]) + "\n" + body)
 
 
 def read_history(path: str | Path):
-    """The history as a pandas DataFrame (units line skipped)."""
+    """The history as a pandas DataFrame (a '# units:' line of files written before the sidecar is skipped)."""
     import pandas as pd
     return pd.read_csv(path, comment="#")
+
+
+def read_units(path: str | Path) -> dict[str, str]:
+    """The unit of every history column, from the sidecar (or the '# units:' line of an older file)."""
+    side = units_path(path)
+    if side.is_file():
+        return json.loads(side.read_text())
+    first = Path(path).open().readline()
+    if not first.startswith("# units:"):
+        return {}
+    return dict(item.strip().rsplit("=", 1) for item in first[len("# units:"):].split(","))
 
 
 def _json_default(o: Any):
