@@ -30,7 +30,7 @@ from particle.core.driver import Result, Unstable, drive, finish
 from particle.core.driver import summary as run_summary
 from particle.core.scene import Material, Scene, SceneError
 from . import boundary, capabilities, damage, notches, operators
-from .frames import frame_data, subcells
+from .frames import frame_data, node_average, node_material, subcells
 from .mesh import FemMesh, build_mesh
 from .plasticity import NCOMP, elastic_matrix, j2_hardening, j2_update
 from .probes import State, build_probes
@@ -355,13 +355,17 @@ def _simulate(scene: Scene, out: Path | None = None, progress: bool = True, resu
     frame = None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        if scene.output.frames_every:
+        if scene.output.frames_every or scene.output.frames_dt:
             ctype, cells, A = subcells(fm)
+            N = node_average(fm)
+            mats = tuple(scene.materials)
+            body_material = np.array([mats.index(scene.bodies[b].material) for b in fm.body_names])
+            material = node_material(fm, body_material[fm.body])
             st = stepper.st
 
             def frame(state: State) -> tuple:
                 pd, cd = frame_data(fm, A, state.u, state.v, state.sigma, st.ebar if st is not None else None,
-                                    st.damage if st is not None else None)
+                                    st.damage if st is not None else None, N, material)
                 return fm.nodes, [(ctype, cells)], pd, cd
     setup = time.perf_counter() - t0
     if progress:

@@ -143,6 +143,8 @@ VARIATIONS = {
     "output.frames_every": (None, setter("output.frames_every", 5)),
     "output.checkpoint_every": (None, setter("output.checkpoint_every", 5)),
     "output.progress_every": (None, setter("output.progress_every", 1e-9)),
+    "output.history_dt": (None, setter("output.history_dt", T_END / 7)),
+    "output.frames_dt": (None, setter("output.frames_dt", T_END / 4)),
     "--threads": (None, None),
     "--resume": (None, setter("output.checkpoint_every", 5)),
 }
@@ -231,9 +233,15 @@ def test_every_field_on_every_solver_is_honoured_or_refused(method, key, tmp_pat
         assert np.all(np.isfinite(col)) and np.any(col != 0.0)
     elif key == "output.frames_every":
         assert (tmp_path / "var" / "frames.pvd").is_file()
+    elif key == "output.frames_dt":                     # t = 0, T/4, T/2, 3T/4 (first steps at or after) and the last
+        assert len(list((tmp_path / "var" / "frames").glob("*.vtu"))) == 5
     elif key == "output.checkpoint_every":
         assert (tmp_path / "var" / "checkpoint.npz").is_file()
     elif key == "output.progress_every":
         assert f"[{method}] step " in err
+    elif key == "output.history_dt":                    # t = 0, T/7, ..., 6T/7 (first steps at or after) and the last
+        assert len(var.t) == 8 and np.all(np.diff(var.t) > 0)
+        assert np.all((var.t[1:-1] >= np.arange(1, 7) * T_END / 7 * (1 - 1e-9))
+                      & (var.t[1:-1] < np.arange(1, 7) * T_END / 7 + var.summary["dt"]))
     else:
         assert not same(base, var), f"{key} is declared {HONOURED} on {method} but does not change the run"

@@ -7,8 +7,10 @@ in `step(record)` (returning the state at t_n when `record`, for the probes and 
 its energy check fails; `checkpoint()` / `restore()` give and take back every array and number the
 next step depends on, so a resumed run continues bit for bit. The driver records the state of every
 `output.history_every`-th step and of the last one (t_n = n dt, n = 0 .. N), writes frames every
-`output.frames_every` steps and a checkpoint every `output.checkpoint_every` steps, and turns a
-signal into `interrupted`, an `Unstable` into `aborted`.
+`output.frames_every` steps (or, with `output.history_dt` / `output.frames_dt` [s], at the first step
+at or after every multiple of that interval, so that solvers of different dt write at the same times
+to within their dt) and a checkpoint every `output.checkpoint_every` steps, and turns a signal into
+`interrupted`, an `Unstable` into `aborted`.
 """
 from __future__ import annotations
 
@@ -28,6 +30,48 @@ from .scene import Scene
 from .signals import interruptible
 
 BLOCK = 500        # longest run of steps between checks for a signal or a progress line
+
+
+@dataclass(frozen=True)
+class Every:
+    """Which steps a record or frame falls on: every `steps`-th, or with `seconds` > 0 the first step n
+    with n dt >= k seconds, k = 0, 1, ..."""
+    steps: int = 1
+    seconds: float = 0.0
+    dt: float = 1.0
+
+    def hits(self, n: np.ndarray) -> np.ndarray:
+        """Whether each step of `n` (an int array) is one of them."""
+        n = np.asarray(n, np.int64)
+        if self.seconds <= 0:
+            return n % self.steps == 0
+        r = self.seconds / self.dt                             # the interval in steps (not an integer)
+        k = np.floor(n / r + 1e-9)
+        return n == np.ceil(k * r - 1e-9 * np.maximum(k * r, 1.0))
+
+    def hit(self, n: int) -> bool:
+        return bool(self.hits(np.array([n]))[0])
+
+    def after(self, n: int) -> int:
+        """The first such step after n."""
+        if self.seconds <= 0:
+            return (n // self.steps + 1) * self.steps
+        r = self.seconds / self.dt
+        k = math.floor(n / r + 1e-9) + 1
+        return max(n + 1, math.ceil(k * r - 1e-9 * max(k * r, 1.0)))
+
+
+@dataclass(frozen=True)
+class Either:
+    """The steps of either of two schedules (records and frames)."""
+    a: Every
+    b: Every
+
+    def hit(self, n: int) -> bool:
+        return self.a.hit(n) or self.b.hit(n)
+
+    def after(self, n: int) -> int:
+        return min(self.a.after(n), self.b.after(n))
 
 
 class Unstable(RuntimeError):
@@ -72,25 +116,27 @@ class Outcome:
     output_time_s: dict = field(default_factory=dict)
 
 
-def run_steps(stepper: Stepper, n_steps: int, every: int, on_state: Callable[[Any], None],
+def run_steps(stepper: Stepper, n_steps: int, every: int | Every | Either, on_state: Callable[[Any], None],
               stop: Callable[[], bool] = lambda: False, progress_every: float = 5.0, label: str = "",
               checkpoint: Callable[[Stepper], None] | None = None, checkpoint_every: int = 0,
               recorded: Callable[[int], bool] | None = None) -> str:
     """Step through t_n, n = stepper.n .. n_steps; pass the state of every `every`-th step (and the
     last) to `on_state`, unless recorded(n) has advanced the stepper from that step, its records made
     in one compiled call; call `checkpoint` every `checkpoint_every` steps; a progress line every
-    `progress_every` s (0: none). Return 'complete' or 'interrupted'."""
+    `progress_every` s (0: none); `every` may be a schedule (`Every`, `Either`). Return 'complete' or
+    'interrupted'."""
+    every = Every(every) if isinstance(every, int) else every
     t0 = last = time.perf_counter()
     start = stepper.n
     while stepper.n <= n_steps:
         if stop():
             return "interrupted"
         n = stepper.n
-        if n % every == 0 or n == n_steps:
+        if every.hit(n) or n == n_steps:
             if recorded is None or not recorded(n):
                 on_state(stepper.step(True))
         else:                           # up to the next record, checkpoint or block end: no callbacks between
-            nxt = min((n // every + 1) * every, n_steps, n + BLOCK,
+            nxt = min(every.after(n), n_steps, n + BLOCK,
                       (n // checkpoint_every + 1) * checkpoint_every if checkpoint is not None else n_steps)
             stepper.steps(nxt - n)
         if checkpoint is not None and stepper.n % checkpoint_every == 0 and stepper.n <= n_steps:
@@ -116,10 +162,16 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
     restores the last checkpoint of `out`. `solver`: the name in summaries and progress lines
     (default `solver.method`)."""
     solver = solver or scene.solver.method
-    hist_every = scene.output.history_every
-    frame_every = scene.output.frames_every if out is not None and frame is not None else 0
-    frames = FrameWriter(out) if frame_every else None
-    every = math.gcd(hist_every, frame_every) if frame_every else hist_every
+    o = scene.output
+    hist = Every(o.history_every, o.history_dt, stepper.dt)
+    frm = Every(o.frames_every, o.frames_dt, stepper.dt)
+    frames = FrameWriter(out) if out is not None and frame is not None and (o.frames_every or o.frames_dt) else None
+    if frames is None:
+        every = hist
+    elif o.history_dt or o.frames_dt:
+        every = Either(hist, frm)
+    else:
+        every = Every(math.gcd(o.history_every, o.frames_every))
     t_rec: list[float] = []
     rows: list[np.ndarray] = []
     output_time = {"sampling": 0.0, "writing": 0.0}
@@ -129,11 +181,11 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
         n = stepper.n - 1                                      # the step whose state this is
         last = n == n_steps
         t = n * stepper.dt
-        if n % hist_every == 0 or last:
+        if hist.hit(n) or last:
             t_rec.append(t)
             rows.append(sample(state))
         t1 = time.perf_counter()
-        if frames is not None and (n % frame_every == 0 or last):
+        if frames is not None and (frm.hit(n) or last):
             frames.write(t, *frame(state))
         output_time["sampling"] += t1 - t0
         output_time["writing"] += time.perf_counter() - t1
@@ -144,15 +196,15 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
     def recorded(n: int) -> bool:
         """From record step n (not a frame) to the next frame, checkpoint or block end in one call of
         the stepper's `recorded`, if it has one, the records of history steps made inside it."""
-        if frames is not None and (n % frame_every == 0 or n == n_steps):
+        if frames is not None and (frm.hit(n) or n == n_steps):
             return False
         end = min(n + BLOCK, n_steps + 1)
         if frames is not None:
-            end = min(end, (n // frame_every + 1) * frame_every, n_steps)
+            end = min(end, frm.after(n), n_steps)
         if ck_every:
             end = min(end, (n // ck_every + 1) * ck_every)
         s = np.arange(n, end)
-        rsteps = (s[(s % hist_every == 0) | (s == n_steps)] - n).astype(np.int64)
+        rsteps = (s[hist.hits(s) | (s == n_steps)] - n).astype(np.int64)
 
         def emit(steps: np.ndarray, sampled: np.ndarray) -> None:
             t_rec.extend((steps * stepper.dt).tolist())

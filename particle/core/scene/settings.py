@@ -30,9 +30,17 @@ def _solver(d: dict) -> Solver:
 def _output(d: dict) -> Output:
     p = "output"
     S.keys(d, Output.__dataclass_fields__, p)
-    return Output(
+    out = Output(
         history_every=S.number(d, "history_every", p, 1, lo=1, integer=True),
         frames_every=S.number(d, "frames_every", p, 0, lo=0, integer=True),
         checkpoint_every=S.number(d, "checkpoint_every", p, 0, lo=0, integer=True),
         progress_every=S.number(d, "progress_every", p, 5.0, lo=0.0),
+        history_dt=S.number(d, "history_dt", p, 0.0, lo=0.0),
+        frames_dt=S.number(d, "frames_dt", p, 0.0, lo=0.0),
     )
+    for what, steps_default in (("history", 1), ("frames", 0)):
+        every, dt = getattr(out, f"{what}_every"), getattr(out, f"{what}_dt")
+        if dt > 0 and every != steps_default:
+            raise S.SceneError(f"{p}.{what}_dt", dt, f"conflicts with {p}.{what}_every = {every}: give the "
+                               f"interval in seconds or in steps, not both (allowed: {what}_every = {steps_default})")
+    return out

@@ -208,6 +208,8 @@ class Output:
     frames_every: int = 0
     checkpoint_every: int = 0
     progress_every: float = 5.0
+    history_dt: float = 0.0      # s; > 0: record at the first step at or after every multiple (not with history_every)
+    frames_dt: float = 0.0       # s; > 0: a frame at the first step at or after every multiple (not with frames_every)
 
 
 @dataclass(frozen=True)
