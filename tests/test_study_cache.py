@@ -160,3 +160,18 @@ def test_a_run_that_several_studies_need_runs_once_and_each_gets_its_frames(tmp_
     assert len({got[s]["t1_short"].key for s in got}) == 1
     for s in ("y", "z"):
         assert (tmp_path / s / "t1_short" / "frames.pvd").is_file()
+
+
+@pytest.mark.verification
+def test_a_sweep_prints_each_run_warning_once_with_its_count(tmp_path, monkeypatch, capfd):
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    cases = [Case(f"t1_{k}", "steel_beam_elastic.toml", (f"solver.t_end={t}", "output.frames_every=0"))
+             for k, t in enumerate((1e-4, 2e-4))]
+    lines = []
+    got = run_cases("x", cases, Serial(), progress=True, log=lines.append)
+    err = capfd.readouterr().err
+    warned = [line for line in lines if line.startswith("warning")]
+    texts = got["t1_0"].summary["warnings"]
+    assert texts and texts == got["t1_1"].summary["warnings"]          # the lattice's nu = 0 and G / 2, each run
+    assert warned == [f"warning (2 of 2 runs): {t}" for t in texts]
+    assert "warning: " not in err                                         # not once per run

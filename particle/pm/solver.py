@@ -18,6 +18,7 @@ from particle.core import driver
 from particle.core.capabilities import HONOURED, KEYS, NOT_APPLICABLE, Capabilities
 from particle.core.checkpoint import check_shapes
 from particle.core.scene import Probe, Scene, SceneError
+from particle.core.slownote import SlowNote
 from particle.core.solvers import Solver
 from .effective import effective_moduli, moduli_warnings
 from .frames import frame_data
@@ -26,6 +27,8 @@ from .model import build_model
 from .probes import ENERGIES, ProbeSet
 from .timestep import stable_dt
 
+COMPILING = ("[{}] {}: compiling the kernels (numba compiles each spring law once per machine, about a minute "
+             "on a fresh one, and caches it on disk) ...")
 FEM_ONLY = {"solver.fem_element": (NOT_APPLICABLE, "the FEM's element: no meaning for a lattice"),
             "solver.fem_refine": (NOT_APPLICABLE, "the FEM's mesh refinement: no meaning for a lattice")}
 PM = Capabilities("pm", "the particle method", {**{k: (HONOURED, "") for k in KEYS}, **FEM_ONLY})
@@ -39,9 +42,10 @@ class PMStepper:
     """`integrate.Stepper` under the driver's contract; `checkpoint` holds U, V (half-step), the load
     bookkeeping (f_prev, u_prev), every bond group's state and stresses, step, work and energy scale."""
 
-    def __init__(self, inner: Stepper, probes: ProbeSet):
+    def __init__(self, inner: Stepper, probes: ProbeSet, first: Callable[[], None] = lambda: None):
         self.inner = inner
         self.probes = probes
+        self.first = first                  # called after each call that steps (its kernels compiled by then)
         self.plan = probes.plan()           # resolved once: the entries each record copies
 
     @property
@@ -53,10 +57,13 @@ class PMStepper:
         return self.inner.dt
 
     def step(self, record: bool):
-        return self.inner.step(record)
+        state = self.inner.step(record)
+        self.first()
+        return state
 
     def steps(self, n: int) -> None:
         self.inner.steps(n)
+        self.first()
 
     def recorded(self, n: int, rsteps: np.ndarray, emit: Callable[[np.ndarray, np.ndarray], None]) -> bool:
         """n steps with the records of the steps n + rsteps made inside the compiled call (`Stepper.recorded`);
@@ -64,7 +71,10 @@ class PMStepper:
         def out(steps: np.ndarray, rows: np.ndarray) -> None:
             self.probes.fill_accelerations(steps * self.inner.dt, rows)
             emit(steps, rows)
-        return self.inner.recorded(n, rsteps, self.plan, self.probes.reads_stresses, out)
+        done = self.inner.recorded(n, rsteps, self.plan, self.probes.reads_stresses, out)
+        if done:
+            self.first()
+        return done
 
     def _arrays(self) -> dict[str, np.ndarray]:
         s = self.inner
@@ -100,6 +110,7 @@ def simulate(scene: Scene, out: Path | None = None, progress: bool = True, resum
             model.set_threads(threads)
         except ValueError as exc:
             raise SceneError("--threads", threads, str(exc)) from None
+    note = SlowNote(COMPILING.format(scene.solver.method, "set-up and first steps"), enabled=progress).start()
     dt, dt_crit = stable_dt(model)
     n_steps = max(1, math.ceil(scene.solver.t_end / dt - 1e-9))
     dt = scene.solver.t_end / n_steps
@@ -115,9 +126,10 @@ def simulate(scene: Scene, out: Path | None = None, progress: bool = True, resum
         out.mkdir(parents=True, exist_ok=True)
     setup_time = time.perf_counter() - t_setup
 
-    stepper = PMStepper(Stepper(model, dt), probes)
+    stepper = PMStepper(Stepper(model, dt), probes, note.done)
     run = driver.drive(stepper, n_steps, scene, out, probes.sample, probes.n_samples,
                        lambda s: frame_data(model, s), resume, progress)
+    note.done()
     t_eval = time.perf_counter()
     table = dict(zip(probes.names, probes.values(run.samples).T))
     columns = {n: table[n] for n in scene.probes}
@@ -171,7 +183,12 @@ def preflight(scene: Scene, allow_large: bool = False) -> None:
     """Refuse a scene whose memory or step estimate (`resources.estimate`) exceeds the machine."""
     from particle.core.resources import check
     from .resources import estimate
-    check(estimate(scene), allow_large)
+    note = SlowNote(COMPILING.format(scene.solver.method, "estimate of dt and memory")).start()   # its patch runs them
+    try:
+        est = estimate(scene)
+    finally:
+        note.done()
+    check(est, allow_large)
 
 
 SOLVERS = {"pm": Solver(simulate, info, PM, preflight), "dem": Solver(simulate, info, DEM, preflight)}

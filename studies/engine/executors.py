@@ -2,6 +2,8 @@
 a Dask cluster, or nowhere (the cache only). A worker returns plain arrays (`simulate_raw`)."""
 from __future__ import annotations
 
+import contextlib
+import io
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -19,6 +21,23 @@ def _short_run(raw: dict, t_end: float) -> None:
     simulate(parse_scene(apply_overrides(raw, [f"solver.t_end={t_end!r}", "output.frames_every=0"])), progress=False)
 
 
+class _NoWarnings(io.TextIOBase):
+    """A stderr that passes every line but the runs' `warning: ...` lines (they are in each summary's
+    `warnings`, and the sweep prints each once with the number of runs that gave it)."""
+
+    def __init__(self, inner):
+        self.inner, self.buf = inner, ""
+
+    def write(self, text: str) -> int:
+        self.buf += text
+        *lines, self.buf = self.buf.split("\n")
+        for line in lines:
+            if not line.startswith("warning: "):
+                self.inner.write(line + "\n")
+        self.inner.flush()
+        return len(text)
+
+
 def simulate_raw(raw: dict, out_dir: str | None, progress: bool, warmup: bool) -> dict:
     """Worker: run a resolved scene and return {t, columns, units, summary} (plain data).
 
@@ -28,7 +47,8 @@ def simulate_raw(raw: dict, out_dir: str | None, progress: bool, warmup: bool) -
     from particle.core.run import simulate
     if warmup:
         _short_run(raw, 1e-6)
-    res = simulate(parse_scene(raw), out_dir=out_dir, progress=progress)
+    with contextlib.redirect_stderr(_NoWarnings(sys.stderr)):    # the sweep prints them once, counted
+        res = simulate(parse_scene(raw), out_dir=out_dir, progress=progress)
     t, columns, units, summary = res if isinstance(res, tuple) else (res.t, res.columns, res.units, res.summary)
     return {"t": np.asarray(t), "columns": {k: np.asarray(v) for k, v in columns.items()},
             "units": dict(units), "summary": summary}
@@ -95,7 +115,7 @@ class DaskScheduler:
         try:
             import distributed  # noqa: F401  (lazy: dask is an optional dependency)
         except ImportError:
-            raise SystemExit('--scheduler needs Dask: pip install "dask[distributed]"') from None
+            raise SystemExit('--scheduler needs Dask: pip install -e ".[cluster]" (or "dask[distributed]")') from None
         self.address, self.label = address, f"dask scheduler {address}"
 
     def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:

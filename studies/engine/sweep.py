@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -108,8 +109,11 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
     tasks = [(w[0][1].name, simulate_raw, (w[0][2].raw, str(fd) if fd else None, progress, isolated))
              for w, fd in zip(todo, frames)]
     t0 = time.perf_counter()
+    warned: Counter[str] = Counter()
     for i, out in executor.map(tasks):
         written = False
+        if not isinstance(out, BaseException):
+            warned.update(dict.fromkeys(out["summary"].get("warnings") or (), 1))
         for study, case, scene, key, frames_dir in todo[i]:
             head = f"[{len(results[study]) + 1}/{len(order[study])}] {study}/{case.name}"
             if isinstance(out, BaseException):
@@ -135,3 +139,5 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
             pending[study] -= 1
             if pending[study] == 0:
                 finish(study)
+    for text, n in warned.items():
+        log(f"warning ({n} of {len(tasks)} runs): {text}")
