@@ -28,7 +28,8 @@ from .output import write_summary
 from .scene.schema import SceneError
 
 LOCK = ".lock"
-PREVIOUS = ("history.csv", "history.units.json", "frames.pvd", "checkpoint.npz")     # files of a previous run (and frames/)
+# files of a previous run (and frames/)
+PREVIOUS = ("history.csv", "history.units.json", "frames.pvd", "checkpoint.npz")
 
 
 def _os_reason(exc: OSError) -> str:

@@ -1,0 +1,75 @@
+"""The report index a reader scans: reports/README.md opens with the verdict table, every row's answer
+read from its study's committed finding, and the committed index is what `write_index` makes of the
+committed study reports (so neither can drift from the studies); the README's verdicts are the index's."""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+
+import pytest
+
+from studies.__main__ import discover
+from studies.engine import verdicts
+from studies.engine.report import write_index
+from conftest import ROOT
+
+REPORTS = ROOT / "reports"
+
+
+def table_rows(text: str) -> dict[str, tuple[str, str]]:
+    """question -> (answer, verdict) of the first Markdown table whose header starts '| question'."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| question"))
+    rows = {}
+    for line in lines[start + 2:]:
+        if not line.startswith("| "):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = (cells[1], cells[2])
+    return rows
+
+
+def test_every_verdict_row_finds_its_answer_in_the_committed_reports():
+    for row in verdicts.ROWS:
+        got = verdicts.answer(row, REPORTS)
+        assert not got.startswith("("), f"{row.study}: {row.question}: {got}"
+        assert re.search(r"\d", got), row.question
+
+
+def test_the_committed_index_is_what_write_index_makes_of_the_committed_reports(tmp_path):
+    names = discover()[1]
+    copy = tmp_path / "reports"
+    shutil.copytree(REPORTS, copy)
+    write_index(copy, names)
+    assert (copy / "README.md").read_text() == (REPORTS / "README.md").read_text()
+    text = (REPORTS / "README.md").read_text()
+    assert text.index("## Verdicts") < text.index("## The studies") < text.index("## Contradictions")
+    assert set(names) <= {r.study for r in verdicts.ROWS} | {"performance"}    # every study answers something
+
+
+def test_a_changed_finding_shows_not_found_instead_of_a_stale_number(tmp_path):
+    study = tmp_path / "boundary"
+    study.mkdir()
+    h = json.loads((REPORTS / "boundary" / "headline.json").read_text())
+    row = next(r for r in verdicts.ROWS if r.study == "boundary")
+    assert verdicts.answer(row, REPORTS).startswith("78.70 %")
+    (study / "headline.json").write_text(json.dumps({**h, "headline": h["headline"].replace("% of the treated",
+                                                                                            "% of treated")}))
+    assert verdicts.answer(row, tmp_path).startswith("(not found")
+    assert verdicts.answer(row, tmp_path / "none").startswith("(not run")
+
+
+def test_the_readme_verdicts_are_the_index_verdicts():
+    readme = table_rows((ROOT / "README.md").read_text())
+    index = table_rows((REPORTS / "README.md").read_text())
+    assert len(readme) >= 5
+    for question, (answer, verdict) in readme.items():
+        assert question in index, question
+        assert (answer, verdict) == index[question], question
+
+
+@pytest.mark.parametrize("verdict", ["wrong", "reproduced?"])
+def test_a_row_with_an_unknown_verdict_is_refused(verdict):
+    with pytest.raises(ValueError):
+        verdicts.Row("q", "s", verdict, "p", "a")
