@@ -138,8 +138,8 @@ def test_every_probe_kind_round_trips_through_read_history(tmp_path):
 
 # --- 10. smaller fixes -------------------------------------------------------------------------------
 
-def test_beta_range_is_the_one_the_readme_states():
-    text = (ROOT / "README.md").read_text()
+def test_beta_range_is_the_one_the_scene_format_states():
+    text = (ROOT / "docs" / "scenes.md").read_text()
     lo, hi = (float(v) for v in re.search(r"beta in \[([\d.]+), ([\d.]+)\]", text).groups())
     assert (lo, hi) == BETA_RANGE
     load_scene(T1, [f"solver.beta={hi}"])
