@@ -105,19 +105,30 @@ def _table(res: list[CaseResult], elastic: bool, ref_case: Case) -> pd.DataFrame
 
 
 def _figure(df: pd.DataFrame, path: Path, title: str) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    """Error against wall time and against peak memory above the leanest run (the interpreter and its
+    libraries are most of a small run's memory); only the Pareto front's runs are labelled, staggered
+    so that labels do not overlap (every run is in the table)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    base = float(df["peak memory [MB]"].min())
+    cost_of = {"time [s]": df["time [s]"], "peak memory [MB]": df["peak memory [MB]"] - base}
+    xlabels = {"time [s]": "wall time, set-up + run [s]",
+               "peak memory [MB]": f"peak memory above the leanest run ({base:.0f} MB) [MB]"}
     for ax, cost, front in zip(axes, ("time [s]", "peak memory [MB]"), ("Pareto (time)", "Pareto (memory)")):
+        x = cost_of[cost]
         for method, sub in df.groupby("method", sort=False):
-            ax.loglog(sub[cost], sub["error [%]"], MARKERS.get(method, "x"), ms=7, label=method)
-            for _, r in sub.iterrows():
-                ax.annotate(r["case"].removeprefix(method + " "), (r[cost], r["error [%]"]), fontsize=6, xytext=(3, 3),
-                            textcoords="offset points")
-        f = df[df[front]].sort_values(cost)
-        ax.step(f[cost], f["error [%]"], "k-", where="post", lw=1, label="Pareto front")
-        ax.set(title=title, xlabel=cost.replace("time", "wall time (set-up + run)"), ylabel="error [%]",
-               xscale="log" if cost == "time [s]" else "linear")
+            ax.plot(x[sub.index], sub["error [%]"], MARKERS.get(method, "x"), ms=7, label=method)
+        f = df[df[front]].assign(x=x).sort_values("x")
+        ax.step(f["x"], f["error [%]"], "k-", where="post", lw=1, label="Pareto front")
+        for k, (_, r) in enumerate(f.iterrows()):
+            ax.annotate(r["case"], (r["x"], r["error [%]"]), fontsize=6.5, xytext=(8, (12, -14, 26, -28)[k % 4]),
+                        textcoords="offset points", arrowprops=dict(arrowstyle="-", lw=0.4, color="0.5"))
+        ax.set(title=f"{title}: {'time' if cost == 'time [s]' else 'memory'}", xlabel=xlabels[cost],
+               ylabel="error [%]", yscale="log", xscale="log" if cost == "time [s]" else "linear")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper right")
+    fig.text(0.5, 0.005, "labelled: the runs on the Pareto front; every run with its numbers in the table", ha="center",
+             fontsize=7)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
     save(fig, path)
 
 

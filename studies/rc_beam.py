@@ -224,7 +224,7 @@ def _crack_pattern(pvd: Path, path: Path, plane: float, crack: float) -> bool:
     ax.legend(fontsize=8, loc="lower left")
     ax.set_title(f"cracked springs at t = {1e3 * reader.time_values[-1]:.1f} ms (deformation x 20; image bonds: "
                  "final strain)")
-    ax.set_xlabel("x [m]")
+    ax.set(xlabel="x [m]", ylabel="y [m]")
     fig.tight_layout()
     save_figure(fig, path, dpi=130)
     return True

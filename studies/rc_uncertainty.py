@@ -276,21 +276,39 @@ def _distributions(samples: pd.DataFrame, cmp_: pd.DataFrame, path: Path) -> Non
     save(fig, path)
 
 
+INTERPRETABLE_CONF = 0.2     # a Sobol index whose 95 % half-width exceeds this (a fifth of its [0, 1] range) says nothing
+XMAX = 1.8                   # the figure's index axis: room for ST slightly above 1 and the labels
+
+
 def _sobol_figure(idx: pd.DataFrame, path: Path) -> None:
+    """First-order and total Sobol indices with their 95 % bootstrap intervals on 0 .. XMAX; an index whose
+    interval half-width exceeds INTERPRETABLE_CONF is drawn hatched and pale and labelled 'n.i. +-conf'
+    at the right edge (not interpretable at this sample size; its interval may run past the axis)."""
     import matplotlib.pyplot as plt
     outs = [q for q in OUTPUTS if idx[idx.output == q]["ST"].notna().any()]
-    fig, axes = plt.subplots(1, max(1, len(outs)), figsize=(2.6 * max(1, len(outs)) + 2.5, 4.2), sharey=True,
+    fig, axes = plt.subplots(1, max(1, len(outs)), figsize=(2.8 * max(1, len(outs)) + 2.5, 4.6), sharey=True,
                              squeeze=False)
     y = np.arange(len(INPUTS))
     for ax, q in zip(axes[0], outs):
         sub = idx[idx.output == q]
-        ax.barh(y - 0.2, sub["S1"].clip(lower=0), 0.4, xerr=sub["S1 conf"], label="first order S1")
-        ax.barh(y + 0.2, sub["ST"].clip(lower=0), 0.4, xerr=sub["ST conf"], label="total ST")
+        for col, dy, colour, label in (("S1", -0.2, "C0", "first order S1"), ("ST", 0.2, "C1", "total ST")):
+            v, conf = sub[col].to_numpy(float), sub[f"{col} conf"].to_numpy(float)
+            bad = ~(conf <= INTERPRETABLE_CONF)
+            ax.barh(y[~bad] + dy, np.clip(v[~bad], 0, None), 0.4, xerr=conf[~bad], color=colour, label=label,
+                    error_kw=dict(lw=0.8))
+            ax.barh(y[bad] + dy, np.clip(v[bad], 0, None), 0.4, xerr=conf[bad], color=colour, alpha=0.3, hatch="//",
+                    error_kw=dict(lw=0.6, alpha=0.5))
+            for yi, c in zip((y + dy)[bad], conf[bad]):
+                ax.text(XMAX * 0.98, yi, f"n.i. +-{c:.2g}", va="center", ha="right", fontsize=5.5, color="0.3")
+        ax.axvline(1.0, color="0.5", lw=0.6)
         ax.set_title(q, fontsize=8)
-        ax.set_xlim(0, 1.2)
+        ax.set_xlim(0, XMAX)
+        ax.set_xlabel("Sobol index [-]", fontsize=8)
         ax.grid(alpha=0.3, axis="x")
     axes[0][0].set_yticks(y, [i.name.split(" (")[0] for i in INPUTS], fontsize=8)
+    axes[0][0].set_ylabel("input")
     fig.legend(*axes[0][0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8)
-    fig.suptitle("Sobol indices with 95 % bootstrap intervals (negative estimates drawn as 0)", fontsize=9)
+    fig.suptitle("Sobol indices with 95 % bootstrap intervals (negative estimates drawn as 0); hatched, n.i.: "
+                 f"not interpretable, interval half-width > {INTERPRETABLE_CONF} at this sample size", fontsize=9)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     save_figure(fig, path)

@@ -237,15 +237,28 @@ def report(results: Results, out: Path, quick: bool) -> None:
 
 
 def _figure(unc: pd.DataFrame, path: Path) -> None:
+    """Grid and dt uncertainty side by side (not stacked: the axis is logarithmic), each bar labelled
+    with its value; a quantity without one is marked n/a."""
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(9, 0.32 * len(unc) + 1.2))
+    fig, ax = plt.subplots(figsize=(9, 0.42 * len(unc) + 1.4))
     labels = [f"{r['test']} {r['solver']}: {r['quantity']}" for _, r in unc.iterrows()]
     y = np.arange(len(unc))
-    ax.barh(y, unc["grid uncertainty [%]"], label="grid (GCI or 3 x spread)")
-    ax.barh(y, unc["dt spread [%]"].fillna(0.0), left=unc["grid uncertainty [%]"], label="dt spread")
+    parts = (("grid uncertainty [%]", "grid (GCI or 3 x spread)", -0.2), ("dt spread [%]", "dt spread", 0.2))
+    values = unc[[c for c, _, _ in parts]].to_numpy(float)
+    lo = max(np.nanmin(values[values > 0]) / 3, 1e-6) if np.any(values > 0) else 1e-3
+    hi = np.nanmax(values) * 8 if np.any(values > 0) else 1.0
+    for col, label, dy in parts:
+        v = unc[col].to_numpy(float)
+        ok = np.isfinite(v) & (v > 0)
+        ax.barh(y[ok] + dy, v[ok] - lo, 0.38, left=lo, label=label)           # from the axis edge to v
+        for yi, vi, has in zip(y + dy, v, ok):
+            ax.text(vi if has else lo, yi, f" {vi:.3g}" if has else " n/a", va="center", fontsize=6)
     ax.set_yticks(y, labels, fontsize=7)
-    ax.set_xscale("symlog", linthresh=0.01)
-    ax.set(xlabel="numerical uncertainty [% of the finest value]")
-    ax.grid(alpha=0.3, axis="x")
-    ax.legend(fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlim(lo, hi)
+    ax.set(xlabel="numerical uncertainty [% of the finest value], log scale", ylabel="test, solver: quantity")
+    ax.grid(alpha=0.3, axis="x", which="both")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
     save(fig, path)

@@ -75,17 +75,25 @@ def _write_table(df: pd.DataFrame, stem: Path) -> None:
 
 
 def _figure(df: pd.DataFrame, path: Path) -> None:
+    """One panel per spring law (shared axes): the two kernels in two colours, 1 and 2 threads as solid
+    and dashed lines; the legend below the panels, off the data."""
     from studies.engine.report import plt, save_figure  # imported here: the fresh-process runs need no matplotlib
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for (kernel, material, threads), g in df.groupby(["kernel", "material", "threads"]):
-        ax.loglog(g["particles"], g["bond_updates_per_s"], "o-" if threads == 1 else "s--",
-                  label=f"{kernel} {material}, {threads} thread{'s' if threads > 1 else ''}")
-    ax.axhline(TARGETS["elastic_rate"][1], ls="--", c="gray", lw=0.8, label="target elastic 2.5e8/s")
-    ax.set_xlabel("particles")
-    ax.set_ylabel("bond updates per second")
-    ax.legend()
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
+    laws = list(dict.fromkeys(df["material"]))
+    fig, axes = plt.subplots(1, len(laws), figsize=(3.6 * len(laws), 3.9), sharex=True, sharey=True, squeeze=False)
+    colours = {k: f"C{i}" for i, k in enumerate(dict.fromkeys(df["kernel"]))}
+    for ax, law in zip(axes[0], laws):
+        for (kernel, threads), g in df[df["material"] == law].groupby(["kernel", "threads"]):
+            ax.loglog(g["particles"], g["bond_updates_per_s"], "o-" if threads == 1 else "s--", color=colours[kernel],
+                      ms=4, label=f"{kernel}, {threads} thread{'s' if threads > 1 else ''}")
+        if law == "elastic":
+            ax.axhline(TARGETS["elastic_rate"][1], ls=":", c="gray", lw=0.8, label="target elastic 2.5e8/s")
+        ax.set_title(f"{law} springs", fontsize=9)
+        ax.set_xlabel("particles")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("bond updates per second [1/s]")
+    handles = {l: h for ax in axes[0] for h, l in zip(*ax.get_legend_handles_labels())}
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=len(handles), fontsize=8)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     save_figure(fig, path)
 
 

@@ -104,10 +104,18 @@ def save(fig, path: Path) -> None:
     save_figure(fig, path)
 
 
+def axes_labels(fig) -> list[dict[str, str]]:
+    """Title and axis labels of every axes of a figure (written into a PNG's metadata as `Axes`)."""
+    return [{"title": ax.get_title(), "xlabel": ax.get_xlabel(), "ylabel": ax.get_ylabel()} for ax in fig.axes]
+
+
 def save_figure(fig, path: Path, dpi: int = 120) -> None:
-    """Render the figure in memory in the format of path's suffix, write it atomically, close it."""
+    """Render the figure in memory in the format of path's suffix, write it atomically, close it. A PNG
+    carries its axes' labels in its metadata (`Axes`, JSON), so a test can check them without pixels."""
     buf = io.BytesIO()
-    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
+    fmt_ = Path(path).suffix.lstrip(".") or "png"
+    meta = {"Axes": json.dumps(axes_labels(fig))} if fmt_ == "png" else None
+    fig.savefig(buf, format=fmt_, dpi=dpi, metadata=meta)
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
 
