@@ -175,3 +175,14 @@ def test_a_sweep_prints_each_run_warning_once_with_its_count(tmp_path, monkeypat
     assert texts and texts == got["t1_1"].summary["warnings"]          # the lattice's nu = 0 and G / 2, each run
     assert warned == [f"warning (2 of 2 runs): {t}" for t in texts]
     assert "warning: " not in err                                         # not once per run
+
+
+def test_warnings_that_differ_only_in_their_numbers_are_one_line():
+    from collections import Counter
+
+    from studies.engine.sweep import _grouped
+    warned = Counter({"m: the lattice delivers nu = 0 where the scene sets 0.3 (beta = 1)": 5,
+                      "m: the lattice delivers nu = 0.1118 where the scene sets 0.3 (beta = 4)": 2,
+                      "m: the lattice delivers G = 3.8e+10 where the scene sets 7.7e+10 (beta = 1)": 5})
+    assert _grouped(warned) == [("m: the lattice delivers nu = 0 where the scene sets 0.3 (beta = 1)", 7, 2),
+                                ("m: the lattice delivers G = 3.8e+10 where the scene sets 7.7e+10 (beta = 1)", 5, 1)]

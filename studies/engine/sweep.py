@@ -3,6 +3,7 @@ result cached as `runs/cache/<key>/` (history.csv, summary.json, case.json) by t
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import time
 from collections import Counter
@@ -29,6 +30,17 @@ def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool,
     if summary.get("status") == "interrupted":            # never a result: the run is to be redone
         return None
     return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key, meta.get("side_by_side", 1))
+
+
+def _grouped(warned: Counter) -> list[tuple[str, int, int]]:
+    """The runs' warnings grouped by their wording with the numbers left out: (the first text, runs that
+    gave one of them, how many texts differ only in their numbers)."""
+    groups: dict[str, list] = {}
+    for text, n in warned.items():
+        g = groups.setdefault(re.sub(r"[-+]?\d[\d.e+-]*", "#", text), [text, 0, 0])
+        g[1] += n
+        g[2] += 1
+    return [tuple(g) for g in groups.values()]
 
 
 def _timed(entry: Path) -> bool:
@@ -139,5 +151,6 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
             pending[study] -= 1
             if pending[study] == 0:
                 finish(study)
-    for text, n in warned.items():
-        log(f"warning ({n} of {len(tasks)} runs): {text}")
+    for text, n, kinds in _grouped(warned):
+        more = f"; {kinds} variants of its numbers, the first shown" if kinds > 1 else ""
+        log(f"warning ({n} of {len(tasks)} runs{more}): {text}")

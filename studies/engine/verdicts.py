@@ -130,7 +130,8 @@ def answer(row: Row, root: Path) -> str:
     text, quick = got
     m = re.search(row.pattern, text, re.S)
     if m is None:
-        return "(not found in the study's finding: update studies/engine/verdicts.py)"
+        return ("(not in the quick sweep's finding: the full sweep answers it)" if quick else
+                "(not found in the study's finding: update studies/engine/verdicts.py)")
     out = row.answer(m, text) if callable(row.answer) else row.answer.format(**m.groupdict())
     return out + (" (quick sweep)" if quick else "")
 
