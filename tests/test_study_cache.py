@@ -160,3 +160,29 @@ def test_a_run_that_several_studies_need_runs_once_and_each_gets_its_frames(tmp_
     assert len({got[s]["t1_short"].key for s in got}) == 1
     for s in ("y", "z"):
         assert (tmp_path / s / "t1_short" / "frames.pvd").is_file()
+
+
+@pytest.mark.verification
+def test_a_sweep_prints_each_run_warning_once_with_its_count(tmp_path, monkeypatch, capfd):
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    cases = [Case(f"t1_{k}", "steel_beam_elastic.toml", (f"solver.t_end={t}", "output.frames_every=0"))
+             for k, t in enumerate((1e-4, 2e-4))]
+    lines = []
+    got = run_cases("x", cases, Serial(), progress=True, log=lines.append)
+    err = capfd.readouterr().err
+    warned = [line for line in lines if line.startswith("warning")]
+    texts = got["t1_0"].summary["warnings"]
+    assert texts and texts == got["t1_1"].summary["warnings"]          # the lattice's nu = 0 and G / 2, each run
+    assert warned == [f"warning (2 of 2 runs): {t}" for t in texts]
+    assert "warning: " not in err                                         # not once per run
+
+
+def test_warnings_that_differ_only_in_their_numbers_are_one_line():
+    from collections import Counter
+
+    from studies.engine.sweep import _grouped
+    warned = Counter({"m: the lattice delivers nu = 0 where the scene sets 0.3 (beta = 1)": 5,
+                      "m: the lattice delivers nu = 0.1118 where the scene sets 0.3 (beta = 4)": 2,
+                      "m: the lattice delivers G = 3.8e+10 where the scene sets 7.7e+10 (beta = 1)": 5})
+    assert _grouped(warned) == [("m: the lattice delivers nu = 0 where the scene sets 0.3 (beta = 1)", 7, 2),
+                                ("m: the lattice delivers G = 3.8e+10 where the scene sets 7.7e+10 (beta = 1)", 5, 1)]

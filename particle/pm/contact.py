@@ -213,9 +213,10 @@ def outline(body: Rigid) -> np.ndarray:
 
 def frame_bodies(scene: Scene, record: np.ndarray, frame: tuple) -> tuple:
     """The frame (points, cells, point_data, cell_data) with each rigid body's outline added as line
-    cells (`cell_kind` 2) on points that carry its displacement and velocity (`material` -1)."""
+    cells (`cell_kind` 2) on points that carry its displacement, velocity and rotation (`material` -1);
+    the particles' other fields are NaN there, as the bonds' fields are on the outline's cells."""
     points, cells, point_data, cell_data = frame
-    pts, lines, disp, vel = [], [], [], []
+    pts, lines, disp, vel, rot = [], [], [], [], []
     start = len(points)
     for k, b in enumerate(scene.rigid.values()):
         rec = record[RECORD * k:RECORD * (k + 1)]
@@ -228,13 +229,14 @@ def frame_bodies(scene: Scene, record: np.ndarray, frame: tuple) -> tuple:
         pts.append(ref)
         disp.append(moved - ref)
         vel.append(rec[3:5] + rec[5] * np.column_stack([-arm[:, 1], arm[:, 0]]))
-    ref, lines, disp, vel = (np.concatenate(a) for a in (pts, lines, disp, vel))
+        rot.append(np.full(m, rec[2]))
+    ref, lines, disp, vel, rot = (np.concatenate(a) for a in (pts, lines, disp, vel, rot))
     extra = len(ref)
     z = np.zeros(extra)
-    added = {"displacement": np.column_stack([disp, z]), "velocity": np.column_stack([vel, z]),
-             "material": np.full(extra, -1.0)}
-    point_data = {name: np.concatenate([a, added.get(name, np.zeros((extra, *a.shape[1:])))])
+    added = {"displacement": np.column_stack([disp, z]), "velocity": np.column_stack([vel, z]), "rotation": rot,
+             "material": np.full(extra, -1, np.int32)}
+    point_data = {name: np.concatenate([a, added.get(name, np.full((extra, *a.shape[1:]), np.nan))])
                   for name, a in point_data.items()}
-    cell_data = {name: [*blocks, np.full(len(lines), 2.0) if name == "cell_kind" else np.zeros(len(lines))]
+    cell_data = {name: [*blocks, np.full(len(lines), 2, np.int8) if name == "cell_kind" else np.full(len(lines), np.nan)]
                  for name, blocks in cell_data.items()}
     return np.concatenate([points, ref]), [*cells, ("line", lines)], point_data, cell_data

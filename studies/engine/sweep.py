@@ -3,8 +3,10 @@ result cached as `runs/cache/<key>/` (history.csv, summary.json, case.json) by t
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -28,6 +30,17 @@ def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool,
     if summary.get("status") == "interrupted":            # never a result: the run is to be redone
         return None
     return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key, meta.get("side_by_side", 1))
+
+
+def _grouped(warned: Counter) -> list[tuple[str, int, int]]:
+    """The runs' warnings grouped by their wording with the numbers left out: (the first text, runs that
+    gave one of them, how many texts differ only in their numbers)."""
+    groups: dict[str, list] = {}
+    for text, n in warned.items():
+        g = groups.setdefault(re.sub(r"[-+]?\d[\d.e+-]*", "#", text), [text, 0, 0])
+        g[1] += n
+        g[2] += 1
+    return [tuple(g) for g in groups.values()]
 
 
 def _timed(entry: Path) -> bool:
@@ -108,8 +121,11 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
     tasks = [(w[0][1].name, simulate_raw, (w[0][2].raw, str(fd) if fd else None, progress, isolated))
              for w, fd in zip(todo, frames)]
     t0 = time.perf_counter()
+    warned: Counter[str] = Counter()
     for i, out in executor.map(tasks):
         written = False
+        if not isinstance(out, BaseException):
+            warned.update(dict.fromkeys(out["summary"].get("warnings") or (), 1))
         for study, case, scene, key, frames_dir in todo[i]:
             head = f"[{len(results[study]) + 1}/{len(order[study])}] {study}/{case.name}"
             if isinstance(out, BaseException):
@@ -135,3 +151,6 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
             pending[study] -= 1
             if pending[study] == 0:
                 finish(study)
+    for text, n, kinds in _grouped(warned):
+        more = f"; {kinds} variants of its numbers, the first shown" if kinds > 1 else ""
+        log(f"warning ({n} of {len(tasks)} runs{more}): {text}")
