@@ -284,7 +284,7 @@ def test_damaged_checkpoint_is_refused_by_name(tmp_path, capsys, damage):
     one_line_error(capsys, "'--resume'")
 
 
-def test_interrupt_during_set_up_is_one_line_and_marks_the_summary(tmp_path, capsys, monkeypatch):
+def test_interrupt_during_set_up_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):
     import particle.pm.solver
 
     def interrupted(*a, **k):
@@ -293,8 +293,7 @@ def test_interrupt_during_set_up_is_one_line_and_marks_the_summary(tmp_path, cap
     assert main(["run", str(T1), "--out", str(tmp_path), *SHORT]) == 130
     err = capsys.readouterr().err.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1 and "interrupted" in err
-    import json
-    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "interrupted"
+    assert list(tmp_path.iterdir()) == []                   # the set-up had not passed: nothing was written
 
 
 def test_sigint_during_imports_is_one_line(tmp_path, capsys, monkeypatch):

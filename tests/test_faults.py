@@ -128,7 +128,7 @@ def test_a_busy_folder_is_refused_naming_the_holder_and_a_stale_lock_is_taken_ov
     assert main(["run", str(T1), "--out", str(out), *SHORT]) == 0          # the killed holder's lock is stale
     err = capsys.readouterr().err
     assert "stale lock" in err and f"pid {holder.pid}" in err
-    assert (out / ".lock").read_text() == ""                               # released at the end
+    assert not (out / ".lock").exists()                                    # released and removed at the end
 
 
 @pytest.mark.slow
@@ -152,11 +152,12 @@ def test_two_concurrent_runs_never_share_a_folder(tmp_path):
 # --- 9. stale files and signals during set-up -------------------------------------------------------
 
 @pytest.mark.parametrize("how", ["sigint", "sigterm"])
-def test_interrupted_set_up_replaces_the_previous_runs_files(tmp_path, capsys, monkeypatch, how):
+def test_interrupted_set_up_leaves_the_previous_runs_files(tmp_path, capsys, monkeypatch, how):
+    """A signal during set-up ends the run before it has written anything: the earlier run's files stay."""
     out = tmp_path / "run"
     assert main(["run", str(T1), "--out", str(out), "--set", "solver.t_end=2e-4", "--set", "output.frames_every=20",
                  "--set", "output.checkpoint_every=20", "--quiet"]) == 0
-    assert (out / "frames.pvd").is_file() and (out / "history.csv").is_file() and (out / "checkpoint.npz").is_file()
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     import particle.pm.solver
 
     def interrupt(*a, **k):
@@ -166,21 +167,8 @@ def test_interrupted_set_up_replaces_the_previous_runs_files(tmp_path, capsys, m
         time.sleep(5)
     monkeypatch.setattr(particle.pm.solver, "build_model", interrupt)
     assert main(["run", str(T1), "--out", str(out), *SHORT]) == 130
-    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
-    assert not any((out / n).exists() for n in ("history.csv", "frames.pvd", "checkpoint.npz", "frames"))
-
-
-def test_the_running_summary_is_written_before_set_up(tmp_path, monkeypatch):
-    import particle.pm.solver
-    out = tmp_path / "run"
-    seen = {}
-
-    def look(*a, **k):
-        seen.update(json.loads((out / "summary.json").read_text()))
-        raise KeyboardInterrupt
-    monkeypatch.setattr(particle.pm.solver, "build_model", look)
-    assert main(["run", str(T1), "--out", str(out), *SHORT]) == 130
-    assert seen["status"] == "running"
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert json.loads((out / "summary.json").read_text())["status"] == "complete"
 
 
 # --- 8. resources ----------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ import numpy as np
 
 from . import checkpoint as ck
 from .energy import energy_error, inertia_ratio
+from .outdir import begin, retire
 from .output import FrameWriter, peak_memory_mb, probe_peaks, write_history, write_summary
 from .scene import Scene
 from .signals import interruptible
@@ -180,10 +181,9 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
                 {"state": meta, "frames": frames.entries if frames else []}, digest)
 
     ck_every = scene.output.checkpoint_every if out is not None else 0
-    if out is not None:
-        write_summary(out / "summary.json", {"status": "running", "reason": "the run has not finished",
-                                             "solver": solver, "scene": scene.title,
-                                             "scene_digest": digest})
+    if out is not None:                 # the set-up has passed: the run's first write (`outdir.begin`)
+        begin(out, digest, resume, {"status": "running", "reason": "the run has not finished", "solver": solver,
+                                    "scene": scene.title, "scene_digest": digest})
     status, reason = "complete", None
     t_run = time.perf_counter()
     with interruptible() as flag:
@@ -224,8 +224,9 @@ def summary(scene: Scene, run: Outcome, dt: float, n_steps: int, setup_time: flo
 
 
 def finish(out: Path | None, result: Result) -> Result:
-    """Write history.csv and summary.json of a finished (or stopped) run to `out`, if given; the time
-    spent on history.csv is added to the summary's `output_time_s` (writing, total)."""
+    """Write history.csv and summary.json of a finished (or stopped) run to `out`, if given, then remove
+    what an earlier run left there and this one did not replace (`outdir.retire`); the time spent on
+    history.csv is added to the summary's `output_time_s` (writing, total)."""
     if out is not None:
         t0 = time.perf_counter()
         write_history(out / "history.csv", result.t, result.columns, result.units)
@@ -235,4 +236,5 @@ def finish(out: Path | None, result: Result) -> Result:
             times["writing"] += spent
             times["total"] += spent
         write_summary(out / "summary.json", result.summary)
+        retire(out)
     return result

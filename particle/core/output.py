@@ -40,8 +40,10 @@ def atomic_write_bytes(path: str | Path, data: bytes, sync: bool = True) -> None
                 fh.flush()
                 os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:                     # an error or an interrupt: no temporary file left behind
+    except BaseException as exc:              # an error or an interrupt: no temporary file left behind
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename != str(path):     # a full disk: name the file meant
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         raise
 
 

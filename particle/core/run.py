@@ -6,8 +6,7 @@ from pathlib import Path
 
 from . import solvers
 from .driver import Result
-from .outdir import claim
-from .output import write_summary
+from .outdir import claim, fail, marker_id
 from .scene import Scene, SceneError
 from .signals import setup_signals
 
@@ -26,8 +25,9 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
              resume: bool = False, threads: int = 1) -> Result:
     """Run a scene on its solver (PM, DEM or FEM). What the solver does not implement is refused first
     (its capability table). With `out_dir`: the folder is checked and locked before set-up
-    (`outdir.claim`), marked `running`, cleared of a previous run's files (unless `resume`), and
-    marked `interrupted` if a signal stops the set-up."""
+    (`outdir.claim`) and written only once the set-up has passed (`outdir.begin`, in the driver): an
+    error or a signal during set-up leaves it as it was; a run that began and then ends on an error is
+    marked `failed` with the reason (`interrupted` for a signal)."""
     check_threads(threads)
     solvers.check(scene, threads, resume)
     if out_dir is None:
@@ -36,10 +36,21 @@ def simulate(scene: Scene, out_dir: str | Path | None = None, progress: bool = T
         return solvers.simulate(scene, None, progress, resume, threads)
     field = "--resume" if resume else "--out"
     with claim(out_dir, resume, field) as out, setup_signals():
+        before = marker_id(out)
         try:
             return solvers.simulate(scene, Path(out), progress, resume, threads)
-        except KeyboardInterrupt:
-            write_summary(out / "summary.json", {"status": "interrupted", "scene": scene.title,
-                                                 "reason": "interrupted by a signal before the time loop",
-                                                 "scene_digest": scene.digest()})
+        except BaseException as exc:
+            if marker_id(out) != before:            # the run had begun writing: say how it ended
+                status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+                fail(out, {"status": status, "reason": _reason(exc), "scene": scene.title,
+                           "scene_digest": scene.digest()})
             raise
+
+
+def _reason(exc: BaseException) -> str:
+    """One line naming the cause of a run's end (the file, for an OSError)."""
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted by a signal"
+    if isinstance(exc, OSError) and exc.filename:
+        return f"file '{exc.filename}': {exc.strerror or exc}"
+    return f"{type(exc).__name__}: {exc}".replace("\n", " ")
