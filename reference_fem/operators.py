@@ -124,5 +124,8 @@ def omega_max(K: sp.spmatrix, m: np.ndarray, free: np.ndarray) -> float:
     Kf = K[free][:, free]
     s = 1.0 / np.sqrt(m[free])
     op = LinearOperator(Kf.shape, matvec=lambda x: s * (Kf @ (s * x)), dtype=float)
+    if Kf.shape[0] < 3 or Kf.nnz == 0:        # too few free dofs for ARPACK, or nothing to strain
+        return float(np.sqrt(max(np.linalg.eigvalsh(np.atleast_2d((s[:, None] * Kf.toarray() * s))).max(initial=0.0),
+                                 0.0)))
     lam = eigsh(op, k=1, which="LA", tol=1e-10, return_eigenvectors=False)[0]
     return float(np.sqrt(lam))

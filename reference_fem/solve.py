@@ -107,7 +107,11 @@ def _groups(scene: Scene, fm: FemMesh) -> list[Group]:
 
 
 def time_step(scene: Scene, omega: float) -> tuple[float, int]:
-    """(dt, steps) from solver.dt or solver.safety; refuses more than 0.9 of 2/omega_max."""
+    """(dt, steps) from solver.dt or solver.safety; refuses more than 0.9 of 2/omega_max. A given dt is
+    the rule of every solver: steps = ceil(t_end / dt), each of t_end / steps (<= dt, ending at t_end)."""
+    if not omega > 0.0:
+        raise SceneError("supports", list(scene.supports), "leave no free dof that an element can strain: "
+                         "no stable time step")
     limit = 2.0 / omega
     t_end = scene.solver.t_end
     if scene.solver.dt is not None:
@@ -115,7 +119,8 @@ def time_step(scene: Scene, omega: float) -> tuple[float, int]:
         if dt > MAX_SAFETY * limit:
             raise SceneError("solver.dt", dt, f"exceeds {MAX_SAFETY} x the FEM stability limit 2/omega_max = "
                              f"{limit:.6g} s (max {MAX_SAFETY * limit:.6g} s)")
-        return dt, math.ceil(t_end / dt - 1e-9)
+        steps = max(1, math.ceil(t_end / dt - 1e-9))
+        return t_end / steps, steps
     steps = math.ceil(t_end / (scene.solver.safety * limit) - 1e-9)
     return t_end / steps, steps
 

@@ -16,8 +16,9 @@ from functools import cache
 from pathlib import Path
 from types import ModuleType
 
-from .engine.cases import Skipped, reports_root
-from .engine.executors import CacheOnly, Pool, make_executor
+from particle.core.cli import version
+from .engine.cases import Skipped, reports_root, runs_root
+from .engine.executors import CacheOnly, Pool, Unreachable, make_executor
 from .engine.report import write_index, write_skipped
 from .engine.sweep import run_cases, run_sweep
 from .engine.warmup import warm_kernels, warn
@@ -53,9 +54,9 @@ def _cases(name: str, quick: bool) -> list:
 
 
 def run_studies(names: list[str], quick: bool, executor, cache_only: bool = False, progress: bool = True,
-                drawer: ThreadPoolExecutor | None = None) -> dict[str, Future | bool]:
+                drawer: ThreadPoolExecutor | None = None) -> dict[str, Future | bool | str]:
     """Run (or, with cache_only, only rebuild: `executor` is then a `CacheOnly`) the studies' reports;
-    per study its future with a `drawer`, else True; False if skipped or cases are missing. An
+    per study its future with a `drawer`, else True; False if skipped, `MISSING` if cases are missing. An
     isolated study runs alone, one after the other (honest timing); the cases of all the others go
     to the executor in one batch (`run_sweep`), each study's report drawn as soon as its cases are in."""
     outcome: dict[str, Future | bool] = {}
@@ -86,13 +87,17 @@ def run_studies(names: list[str], quick: bool, executor, cache_only: bool = Fals
     return outcome
 
 
-def _report(name: str, cases: list, results, quick: bool, drawer: ThreadPoolExecutor | None) -> Future | bool:
-    """Draw a study's report (in `drawer`, if given: its future), unless required cases are missing."""
+MISSING = "missing"          # a study whose report was not written: required cases are not in
+
+
+def _report(name: str, cases: list, results, quick: bool, drawer: ThreadPoolExecutor | None) -> Future | bool | str:
+    """Draw a study's report (in `drawer`, if given: its future), unless required cases are missing
+    (then `MISSING`)."""
     missing = [c.name for c in cases if results[c.name] is None and not c.optional]
     if missing:
         warn(f"{name}: report not written, {len(missing)} cases missing ({', '.join(missing[:4])} ...); "
              f"run `python -m studies run {name}{' --quick' if quick else ''}`")
-        return False
+        return MISSING
     if drawer is not None:
         return drawer.submit(_draw, study(name), name, results, reports_root() / name, quick)
     return _draw(study(name), name, results, reports_root() / name, quick)
@@ -107,6 +112,7 @@ def _draw(mod: ModuleType, name: str, results, out: Path, quick: bool) -> bool:
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m studies", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the studies")
     for cmd in ("run", "report"):
@@ -126,16 +132,46 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line; a bad flag or folder, an unreachable scheduler end with one line (exit 2), a
+    closed output pipe (`list | head`) quietly; exit 1 if a report was not written (its cases missing)."""
+    try:
+        return _main(argv)
+    except (Usage, Unreachable) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:                          # the reader went away: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+class Usage(ValueError):
+    """A flag or folder the command cannot use; the message names it."""
+
+
+def _folder(value: str | None, flag: str, env: str, current: Path) -> None:
+    """Create the folder of `flag` (else `current`: $env or the default) or refuse it by name; set $env to it."""
+    path = current if value is None else Path(value)
+    try:
+        if path.exists() and not path.is_dir():
+            raise Usage(f"{flag} {path}: is an existing file, not a folder")
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise Usage(f"{flag} {path}: cannot be created ({exc.strerror})") from None
+    os.environ[env] = str(path)
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     STUDIES, INDEX_ORDER = discover()
     if args.command == "list":
         for name in INDEX_ORDER:
             print(f"{name:16s} {study(name).TITLE}")
+        sys.stdout.flush()                           # a closed pipe is met here, inside main's guard
         return 0
-    if args.reports:
-        os.environ["STUDIES_REPORTS"] = args.reports
-    if args.runs:
-        os.environ["STUDIES_RUNS"] = args.runs
+    if getattr(args, "jobs", 1) < 1:
+        raise Usage(f"--jobs {args.jobs}: must be an integer >= 1")
+    _folder(args.reports, "--reports", "STUDIES_REPORTS", reports_root())
+    _folder(args.runs, "--runs", "STUDIES_RUNS", runs_root())
     names = list(STUDIES) if not args.names or "all" in args.names else args.names
     unknown = [n for n in names if n not in STUDIES]
     if unknown:
@@ -162,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
             f.result()                  # a report that failed raises here, after the others are written
     write_index(reports_root(), INDEX_ORDER)
     print(f"done in {time.perf_counter() - t0:.0f} s; index: {reports_root() / 'README.md'}", flush=True)
-    return 0
+    return 1 if MISSING in drawn else 0
 
 
 if __name__ == "__main__":

@@ -172,9 +172,9 @@ def test_directory_and_binary_scenes_are_named(tmp_path, capsys):
 
 def test_resume_and_out_must_agree_and_the_resume_folder_must_exist(tmp_path, capsys):
     assert main(["run", str(T1), "--resume", str(tmp_path / "a"), "--out", str(tmp_path / "b"), *SHORT]) == 2
-    one_line_error(capsys, "'--out'")
+    one_line_error(capsys, "flag --out")
     assert main(["run", str(T1), "--resume", str(tmp_path / "nothing"), *SHORT]) == 2
-    one_line_error(capsys, "'--resume'")
+    one_line_error(capsys, "flag --resume")
     assert not (tmp_path / "nothing").exists()
 
 
@@ -195,7 +195,7 @@ def test_bad_out_is_refused_before_set_up(tmp_path, capsys, no_setup, make):
     out = {"file": tmp_path / "f", "long": tmp_path / ("x" * 300), "under_file": tmp_path / "f" / "sub"}[make]
     (tmp_path / "f").write_text("not a folder")
     assert main(["run", str(T1), "--out", str(out), *SHORT]) == 2
-    one_line_error(capsys, "'--out'")
+    one_line_error(capsys, "flag --out")
 
 
 def test_unwritable_out_is_refused_before_set_up(tmp_path, capsys, no_setup, monkeypatch):
@@ -203,12 +203,12 @@ def test_unwritable_out_is_refused_before_set_up(tmp_path, capsys, no_setup, mon
     real = os.access
     monkeypatch.setattr(os, "access", lambda p, m, **k: False if str(p).startswith(str(tmp_path)) else real(p, m))
     assert main(["run", str(T1), "--out", str(tmp_path / "ro"), *SHORT]) == 2
-    assert "not writable" in one_line_error(capsys, "'--out'")
+    assert "not writable" in one_line_error(capsys, "flag --out")
 
 
 def test_zero_threads_refused_before_set_up(tmp_path, capsys, no_setup):
     assert main(["run", str(T1), "--out", str(tmp_path), "--threads", "0", *SHORT]) == 2
-    one_line_error(capsys, "'--threads'")
+    one_line_error(capsys, "flag --threads")
 
 
 @pytest.mark.parametrize("case", ["all_fixed", "one_particle", "one_row_normal_y"])
@@ -281,7 +281,7 @@ def test_damaged_checkpoint_is_refused_by_name(tmp_path, capsys, damage):
     ck.write_bytes(bytes(data))
     capsys.readouterr()
     assert main(["run", str(T1), "--resume", str(tmp_path), *sets]) == 2
-    one_line_error(capsys, "'--resume'")
+    one_line_error(capsys, "flag --resume")
 
 
 def test_interrupt_during_set_up_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):

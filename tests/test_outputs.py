@@ -67,7 +67,7 @@ def test_frames_read_back_with_pyvista(run_dir):
 def test_info_prints_sizes_and_estimate(capsys):
     assert main(["info", str(T1)]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert info["particles"] == 800 and info["steps"] > 1000 and info["estimated_run_time_s"] > 0
+    assert info["particles"] == 800 and info["steps"] > 1000 and info["run_time_estimate_s"] > 0
 
 
 def test_interrupted_run_flushes_history_and_summary(tmp_path):

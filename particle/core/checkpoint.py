@@ -40,6 +40,8 @@ def load(out: Path, digest: str, restore: Callable[[dict, dict], None]) -> None:
         with np.load(path) as z:
             arrays = {k: z[k] for k in z.files}          # read (and CRC-check) everything before any use
         meta = json.loads(bytes(arrays.pop("meta")).decode())
+        if not isinstance(meta, dict):
+            raise ValueError("its meta record is not a table")
         if meta.get("digest") != digest:
             raise SceneError("--resume", str(out), "was written by a different scene (or other --set values)")
         restore(arrays, meta)

@@ -2,7 +2,8 @@
 `particle capabilities --solver NAME`.
 
 Input problems (a SceneError, an OSError such as an unreadable file or folder) and interruptions end
-with one line on stderr (exit 2, or 130 for a signal), never a traceback; everything about the scene,
+with one line on stderr (exit 2, or 130 for a signal), never a traceback (a fault of the suite
+itself: one line too, exit 3); everything about the scene,
 the flags and the output folder is checked before the model is built.
 """
 from __future__ import annotations
@@ -15,11 +16,23 @@ from .scene.schema import SceneError
 from .solvers import REGISTRY
 from .solvers import check as check_capabilities
 
+INTERNAL = 3                       # the exit code of a fault of the suite (a bug), as opposed to bad input (2)
 INFO_BUILD_PARTICLES = 200_000     # `info` builds the model (and times a burst) only up to this size
+
+
+def version() -> str:
+    """The installed version of the suite (particle-vv)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+    try:
+        return installed("particle-vv")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="particle", description=__doc__)
+    ap.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     sub = ap.add_subparsers(dest="command", required=True)
     for name, text in (("run", "run a scene"), ("info", "print model size, dt and the estimated run time")):
         p = sub.add_parser(name, help=text)
@@ -61,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         print("error: out of memory; `particle info SCENE` prints the estimate (use a coarser spacing)",
               file=sys.stderr)
         return 2
+    except Exception as exc:            # a fault of the suite, not of the input: one line, its own exit code
+        text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        print(f"error: internal error ({text}); please report it with the command line", file=sys.stderr)
+        return INTERNAL
 
 
 def _main(argv: list[str] | None) -> int:

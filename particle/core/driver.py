@@ -117,8 +117,9 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
     restores the last checkpoint of `out`. `solver`: the name in summaries and progress lines
     (default `solver.method`)."""
     solver = solver or scene.solver.method
-    hist_every = scene.output.history_every
-    frame_every = scene.output.frames_every if out is not None and frame is not None else 0
+    cap = n_steps + 1                   # an interval past the last step means step 0 and the last only
+    hist_every = min(scene.output.history_every, cap)
+    frame_every = min(scene.output.frames_every, cap) if out is not None and frame is not None else 0
     frames = FrameWriter(out) if frame_every else None
     every = math.gcd(hist_every, frame_every) if frame_every else hist_every
     t_rec: list[float] = []
@@ -167,6 +168,11 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
             state = {k[6:]: v for k, v in arrays.items() if k.startswith("state.")}
             if arrays["rec.samples"].shape[1:] != (n_samples,):
                 raise ValueError(f"records have {arrays['rec.samples'].shape[1:]} samples, the run needs {n_samples}")
+            n, dt = meta["state"]["n"], meta["state"]["dt"]
+            if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= n_steps:
+                raise ValueError(f"its step counter n = {n!r} is outside 1 .. {n_steps}")
+            if dt != stepper.dt or len(arrays["rec.t"]) != -(-n // hist_every):
+                raise ValueError(f"its time step or its {len(arrays['rec.t'])} records do not fit step {n} of this run")
             stepper.restore(state, meta["state"])
             t_rec[:] = list(arrays["rec.t"])
             rows[:] = list(arrays["rec.samples"])
@@ -180,7 +186,7 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
                       "rec.samples": samples()},
                 {"state": meta, "frames": frames.entries if frames else []}, digest)
 
-    ck_every = scene.output.checkpoint_every if out is not None else 0
+    ck_every = min(scene.output.checkpoint_every, cap) if out is not None else 0
     if out is not None:                 # the set-up has passed: the run's first write (`outdir.begin`)
         begin(out, digest, resume, {"status": "running", "reason": "the run has not finished", "solver": solver,
                                     "scene": scene.title, "scene_digest": digest})

@@ -18,11 +18,12 @@ PATCH = 16
 MAX_STEPS = 1e9
 # value ranges outside of which a valid number is almost certainly a unit slip (SI)
 PLAUSIBLE = {"E": (1e3, 1e13, "Pa"), "density": (1.0, 1e5, "kg/m3"), "spacing": (1e-6, 10.0, "m"),
-             "thickness": (1e-6, 100.0, "m"), "t_end": (1e-9, 1e3, "s")}
+             "thickness": (1e-6, 100.0, "m"), "t_end": (1e-9, 1e3, "s"), "mass_scaling": (1.0, 1e4, "(factor)")}
 
 
 def patch_scene(scene: Scene) -> Scene:
-    """Every body cut to at most PATCH x PATCH particles (a composite body keeps its depth), without
+    """Every body cut to at most PATCH x PATCH particles and PATCH spacings thick (a composite body keeps
+    its depth; in 2D the thickness scales mass and stiffness alike, so dt is unchanged), without
     supports, loads, probes, weaken lines, symmetry or initial velocities."""
     raw = copy.deepcopy(scene.raw)
     for key in ("supports", "loads", "probes", "weaken", "symmetry", "initial_velocity"):
@@ -31,6 +32,7 @@ def patch_scene(scene: Scene) -> Scene:
         nx, ny = b.shape
         keep_depth = scene.materials[b.material].model == "composite"
         raw["bodies"][name]["size"] = [min(nx, PATCH) * b.spacing, (ny if keep_depth else min(ny, PATCH)) * b.spacing]
+        raw["bodies"][name]["thickness"] = min(b.thickness, PATCH * b.spacing)    # the 3D FEM meshes it too
     return parse_scene(raw)
 
 
@@ -83,6 +85,7 @@ def warnings(scene: Scene) -> list[str]:
         test(f"bodies.{b.name}.spacing", "spacing", b.spacing)
         test(f"bodies.{b.name}.thickness", "thickness", b.thickness)
     test("solver.t_end", "t_end", scene.solver.t_end)
+    test("solver.mass_scaling", "mass_scaling", scene.solver.mass_scaling)
     for name, ld in scene.loads.items():
         ts, vs = ld.history.times, ld.history.values         # non-zero from t_k on if v_k or v_k+1 is
         start = next((t for k, t in enumerate(ts) if vs[k] != 0.0 or (k + 1 < len(vs) and vs[k + 1] != 0.0)), None)

@@ -163,7 +163,7 @@ def info(scene: Scene, build_limit: int) -> dict:
     return {**est, "particles": model.particles.n,
             "bonds": int(model.bonds.n), "dofs": model.n_dofs, "dt": dt, "dt_crit": dt_crit, "steps": steps,
             "setup_time_s": round(setup, 3), "us_per_step": round(1e6 * per_step, 2),
-            "estimated_run_time_s": round(steps * per_step, 2), "effective_moduli": moduli,
+            "run_time_estimate_s": round(steps * per_step, 2), "effective_moduli": moduli,
             "warnings": est["warnings"] + notes, "choices": model.choices}
 
 

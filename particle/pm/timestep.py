@@ -81,6 +81,8 @@ def omega_max(model: Model, tol: float = 1e-8) -> float:
         return float(np.sqrt(max(np.linalg.eigvalsh(0.5 * (K + K.T))[-1], 0.0)))
     op = LinearOperator((3 * n, 3 * n), matvec=matvec, dtype=float)
     v0 = np.random.default_rng(0).standard_normal(3 * n)
+    if not np.any(matvec(v0)):                # a zero operator (nothing free can strain): ARPACK would fail
+        return 0.0
     lam = eigsh(op, k=1, which="LA", tol=tol, v0=v0, return_eigenvectors=False, ncv=min(3 * n, 40))[0]
     return float(np.sqrt(lam))
 

@@ -88,6 +88,13 @@ class Pool:
             yield futs[fut], fut.exception() or fut.result()
 
 
+CONNECT_S = 10            # how long a scheduler may take to answer [s]
+
+
+class Unreachable(RuntimeError):
+    """A scheduler that does not answer; the message names it."""
+
+
 class DaskScheduler:
     """Submit cases to a Dask distributed cluster at `address` (tcp://HOST:PORT)."""
 
@@ -96,6 +103,13 @@ class DaskScheduler:
             import distributed  # noqa: F401  (lazy: dask is an optional dependency)
         except ImportError:
             raise SystemExit('--scheduler needs Dask: pip install "dask[distributed]"') from None
+        from distributed import Client
+        try:                                    # reachable before any case is queued
+            with Client(address, timeout=CONNECT_S):
+                pass
+        except Exception as exc:                # distributed raises OSError, TimeoutError, ValueError, ...
+            raise Unreachable(f"--scheduler {address}: cannot connect within {CONNECT_S} s "
+                              f"({type(exc).__name__}: {exc})".replace("\n", " ")) from None
         self.address, self.label = address, f"dask scheduler {address}"
 
     def map(self, tasks: Sequence[Task]) -> Iterator[tuple[int, Any]]:

@@ -2,6 +2,8 @@
 result cached as `runs/cache/<key>/` (history.csv, summary.json, case.json) by the calling process."""
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import shutil
 import time
@@ -12,28 +14,63 @@ from particle.core.output import atomic_write_text, read_history, write_history,
 from particle.core.scene import Scene, parse_scene
 from .cases import Case, CaseResult, Results, Skipped, cache_key, code_version, runs_root
 from .executors import simulate_raw
+from .warmup import warn
+
+
+def _json(path: Path) -> dict | None:
+    """A JSON table from a file, None if it is missing or is not one."""
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) else None
+
+
+def _damaged(entry: Path, meta: dict) -> str | None:
+    """Why a cache entry cannot be used (None if it can): history.csv checked against the row count and
+    SHA-256 that case.json records (an entry written before they were recorded: it must parse, with rows)."""
+    try:
+        data = (entry / "history.csv").read_bytes()
+    except OSError as exc:
+        return f"history.csv unreadable ({exc.strerror})"
+    if "history_sha256" in meta:
+        rows = data.count(b"\n") - 2              # the units and header lines, then one line per row
+        if rows != meta.get("history_rows"):
+            return f"history.csv holds {rows} rows, case.json records {meta.get('history_rows')}"
+        if hashlib.sha256(data).hexdigest() != meta["history_sha256"]:
+            return "history.csv differs from its checksum in case.json"
+        return None
+    try:
+        rows = len(read_history(io.BytesIO(data)))
+    except Exception as exc:                  # pandas raises several kinds on a damaged CSV
+        return f"history.csv unreadable ({type(exc).__name__})"
+    return None if rows else "history.csv holds no rows"
 
 
 def _read_cache(entry: Path, case: Case, scene: Scene, key: str, isolated: bool, side_by_side: int = 1
                 ) -> CaseResult | None:
-    """The cached result, if any; `isolated` accepts only entries run isolated, at most `side_by_side`
-    at once."""
+    """The cached result, if any and intact (a damaged entry is reported and run again); `isolated`
+    accepts only entries run isolated, at most `side_by_side` at once."""
     meta_path = entry / "case.json"
     if not meta_path.is_file():
         return None
-    meta = json.loads(meta_path.read_text())
+    meta, summary = _json(meta_path), _json(entry / "summary.json")
+    why = ("case.json is not a JSON table" if meta is None else "summary.json is not a JSON table"
+           if summary is None else _damaged(entry, meta))
+    if why is not None:
+        warn(f"cache entry {entry} is damaged ({why}); running the case again")
+        return None
     if isolated and (not meta.get("isolated") or meta.get("side_by_side", 1) > side_by_side):
         return None
-    summary = json.loads((entry / "summary.json").read_text())
     if summary.get("status") == "interrupted":            # never a result: the run is to be redone
         return None
     return CaseResult(case, scene, read_history(entry / "history.csv"), summary, key, meta.get("side_by_side", 1))
 
 
 def _timed(entry: Path) -> bool:
-    """Whether a cache entry holds an isolated (timed) run."""
-    meta = entry / "case.json"
-    return meta.is_file() and bool(json.loads(meta.read_text()).get("isolated"))
+    """Whether a cache entry holds an intact isolated (timed) run."""
+    meta = _json(entry / "case.json")
+    return meta is not None and bool(meta.get("isolated")) and _damaged(entry, meta) is None
 
 
 def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor) -> None:
@@ -42,7 +79,9 @@ def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor) -
     write_summary(entry / "summary.json", out["summary"])
     atomic_write_text(entry / "case.json", json.dumps(
         {"name": case.name, "scene": case.scene, "overrides": list(case.overrides), "isolated": isolated,
-         "side_by_side": getattr(executor, "at_once", 1) if isolated else 1, "executor": executor.label},
+         "side_by_side": getattr(executor, "at_once", 1) if isolated else 1, "executor": executor.label,
+         "history_rows": len(out["t"]),
+         "history_sha256": hashlib.sha256((entry / "history.csv").read_bytes()).hexdigest()},
         indent=2) + "\n")
 
 

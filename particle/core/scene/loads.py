@@ -32,7 +32,7 @@ def _history(d: Any, p: str) -> History:
     pts = d.get("points")
     if (not isinstance(pts, list) or len(pts) < 1
             or any(not isinstance(q, list) or len(q) != 2 or any(isinstance(x, bool) or not isinstance(x, (int, float))
-                                                                 or not math.isfinite(x) for x in q) for q in pts)):
+                                                                 or not S.finite(x) for x in q) for q in pts)):
         raise SceneError(f"{p}.points", pts, "must be a list of [time, factor] pairs of finite numbers")
     ts = [float(q[0]) for q in pts]
     if ts[0] < 0 or any(b < a for a, b in zip(ts, ts[1:])):

@@ -26,7 +26,7 @@ def _probe(name: str, d: dict, box, supports: dict[str, Support]) -> Probe:
         pts = d.get("between")
         if (not isinstance(pts, list) or len(pts) != 2 or any(
                 not isinstance(q, list) or len(q) != 2
-                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in q)
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not S.finite(x) for x in q)
                 for q in pts)):
             raise SceneError(f"{p}.between", pts, "is required: [[x1, y1], [x2, y2]] of finite numbers")
         between = tuple((float(q[0]), float(q[1])) for q in pts)

@@ -21,6 +21,8 @@ from .types import NAMED_TABLES, Scene
 TOP_KEYS = ("title", "units", "materials", "bodies", "supports", "symmetry", "loads", "weaken",
             "notches", "initial_velocity", "probes", "solver", "output")
 
+TOO_LONG = "holds an integer of more than 4300 digits (no scene value is one)"
+
 
 def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scene:
     """Read a TOML scene, apply ``dotted.key=value`` overrides, validate."""
@@ -33,18 +35,31 @@ def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) ->
     except OSError as exc:
         raise SceneError("scene", str(path), f"cannot be read ({exc.strerror})") from None
     try:
-        raw = tomllib.loads(path.read_bytes().decode("utf-8"))
+        data = path.read_bytes()
+        if data.startswith(b"\xef\xbb\xbf"):
+            raise SceneError("scene", str(path), "starts with a UTF-8 byte-order mark (BOM); save it as UTF-8 "
+                             "without BOM (TOML does not allow one)")
+        raw = tomllib.loads(data.decode("utf-8"))
+    except SceneError:
+        raise
+    except RecursionError:
+        raise SceneError("scene", str(path), "nests tables or arrays too deeply to be a scene") from None
     except UnicodeDecodeError as exc:
         raise SceneError("scene", str(path), f"is not a UTF-8 text file (byte {exc.start}); a scene is TOML text") from None
     except OSError as exc:
         raise SceneError("scene", str(path), f"cannot be read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError("scene", str(path), f"is not valid TOML ({exc})") from None
-    raw_new = apply_overrides(raw, overrides)
+    except ValueError:                          # Python's limit on integer digits
+        raise SceneError("scene", str(path), TOO_LONG) from None
     try:
-        return parse_scene(raw_new)
-    except SceneError as exc:
-        raise _with_suggestion(exc, raw, raw_new) from None
+        raw_new = apply_overrides(raw, overrides)
+        try:
+            return parse_scene(raw_new)
+        except SceneError as exc:
+            raise _with_suggestion(exc, raw, raw_new) from None
+    except RecursionError:
+        raise SceneError("--set", None, "a value nests tables or arrays too deeply to be a scene field") from None
 
 
 def _with_suggestion(exc: SceneError, raw: dict, raw_new: dict) -> SceneError:
@@ -81,10 +96,14 @@ def apply_overrides(raw: dict, overrides: list[str] | tuple[str, ...]) -> dict:
             raise SceneError("--set", item, "must look like dotted.path=value")
         key, text = item.split("=", 1)
         key = key.strip()
+        if "\n" in item or "\r" in item:
+            raise SceneError("--set", item, "holds a line break; a value is one line of TOML")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             value = text
+        except ValueError:
+            raise SceneError("--set", key, TOO_LONG) from None
         parts = _override_path(key, item)
         node = raw
         for i, p in enumerate(parts[:-1]):

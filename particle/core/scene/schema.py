@@ -11,8 +11,13 @@ class SceneError(ValueError):
 
     def __init__(self, field: str, value: Any, allowed: str):
         self.field, self.value, self.allowed = field, value, allowed
-        shown = field if field.isprintable() else field.encode("unicode_escape").decode()     # one line
-        super().__init__(f"scene field '{shown}' = {value!r}: {allowed}")
+        shown, text = (s if s.isprintable() else s.encode("unicode_escape").decode() for s in (field, allowed))
+        try:
+            value_text = repr(value)
+        except ValueError:                                     # an integer past Python's repr limit
+            value_text = f"<an integer of {value.bit_length()} bits>"
+        name = f"flag {shown}" if shown.startswith("-") else f"scene field '{shown}'"        # one line
+        super().__init__(f"{name} = {value_text}: {text}")
 
     def __reduce__(self):
         """Pickle by the three fields (a worker process sends its SceneError back whole; by the message
@@ -55,16 +60,24 @@ def number(d: dict, key: str, path: str, default: Any = _MISSING, lo: float | No
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise SceneError(f, v, "must be a number" if not integer else "must be an integer")
+    if not finite(v):
+        raise SceneError(f, v, "must be finite (and within the range of a float)")
     if integer and not float(v).is_integer():
         raise SceneError(f, v, "must be an integer")
-    if not math.isfinite(v):
-        raise SceneError(f, v, "must be finite")
     rng = _range_text(lo, hi, lo_open)
     if lo is not None and (v < lo or (lo_open and v == lo)):
         raise SceneError(f, v, f"must be {rng}")
     if hi is not None and v > hi:
         raise SceneError(f, v, f"must be {rng}")
     return int(v) if integer else float(v)
+
+
+def finite(x: int | float) -> bool:
+    """A finite number a float can hold (an integer of 330 digits cannot)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
 
 
 def _range_text(lo, hi, lo_open) -> str:
@@ -105,7 +118,7 @@ def vector(d: dict, key: str, path: str, n: int, default: Any = _MISSING) -> tup
         return default
     v = d[key]
     if (not isinstance(v, list) or len(v) != n
-            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not finite(x) for x in v)):
         raise SceneError(f, v, f"must be a list of {n} finite numbers")
     return tuple(float(x) for x in v)
 
