@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from particle.core.scene import Probe
+from particle.core.scene import Probe, SceneError
 from .mesh import FemMesh
 
 
@@ -83,8 +83,11 @@ def _opening_row(fm: FemMesh, probe: Probe, tol: float) -> np.ndarray:
     e = np.subtract(p2, p1) / np.hypot(*np.subtract(p2, p1))
     comp = {"x": (1.0, 0.0), "y": (0.0, 1.0), "normal": tuple(e)}[probe.component]
     row = np.zeros(fm.n_dofs)
-    for sign, pt in ((-1.0, p1), (1.0, p2)):
-        nodes = _nearest(fm.nodes, pt, tol)
+    ends = [_nearest(fm.nodes, pt, tol) for pt in (p1, p2)]
+    if np.array_equal(np.sort(ends[0]), np.sort(ends[1])):
+        raise SceneError(f"probes.{probe.name}.between", [list(p1), list(p2)], "both points are nearest the same "
+                         f"node(s): the opening would read 0; put them at least a node spacing apart")
+    for sign, nodes in zip((-1.0, 1.0), ends):
         for k in range(2):
             np.add.at(row, fm.dim * nodes + k, sign * comp[k] / len(nodes))
     return row

@@ -168,12 +168,13 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
             state = {k[6:]: v for k, v in arrays.items() if k.startswith("state.")}
             if arrays["rec.samples"].shape[1:] != (n_samples,):
                 raise ValueError(f"records have {arrays['rec.samples'].shape[1:]} samples, the run needs {n_samples}")
-            n, dt = meta["state"]["n"], meta["state"]["dt"]
-            if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= n_steps:
-                raise ValueError(f"its step counter n = {n!r} is outside 1 .. {n_steps}")
-            if dt != stepper.dt or len(arrays["rec.t"]) != -(-n // hist_every):
-                raise ValueError(f"its time step or its {len(arrays['rec.t'])} records do not fit step {n} of this run")
+            dt = stepper.dt
             stepper.restore(state, meta["state"])
+            n = meta["state"].get("n", stepper.n)         # as saved (a crafted 2.5 or 1e9 is refused, not cast)
+            if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= n_steps or stepper.n != n:
+                raise ValueError(f"its step counter n = {n!r} is outside 1 .. {n_steps}")
+            if stepper.dt != dt or len(arrays["rec.t"]) != -(-n // hist_every):
+                raise ValueError(f"its time step or its {len(arrays['rec.t'])} records do not fit step {n} of this run")
             t_rec[:] = list(arrays["rec.t"])
             rows[:] = list(arrays["rec.samples"])
             if frames is not None:

@@ -182,7 +182,7 @@ class Stepper:
         """Abort on the energy check of `kernels.energy_check`, naming step, time and particle."""
         total = kinetic + strain + dissipated
         self.scale = kernels.energy_scale(self.n, total, self.scale, self.load_dofs, self.f_prev, self.inv_free,
-                                          self.dt)
+                                          self.dt, self.external)
         code = kernels.energy_check(self.n, total, self.external, self.scale)
         if code:
             bad = ("non-finite energy (displacement or force is NaN or inf)" if code == 1 else

@@ -277,15 +277,16 @@ def finish_step(step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, base, factors, 
     external += external_forces(Ff, Uf, dofs, base, factors, reacting, f_prev, u_prev)
     kinetic = advance(U, V, F, inv_free, mass, dt, step == 0)
     total = kinetic + stored + dissipated
-    scale = energy_scale(step, total, scale, dofs, f_prev, inv_free, dt)
+    scale = energy_scale(step, total, scale, dofs, f_prev, inv_free, dt, external)
     return external, kinetic, scale, energy_check(step, total, external, scale)
 
 
 @nb.njit(cache=True, nogil=True)
-def energy_scale(step, total, scale, dofs, f_load, inv_free, dt):
-    """The energy scale of `energy_check`: the largest of the energy at step 0 (initial velocities),
-    the previous scale and the half-step kinetic energy of the loads at this step,
-    sum_d free_d dt^2 f_d^2 / (8 m_d). That is the kinetic energy that v_n = v(n - 1/2) + dt/2 a_n
+def energy_scale(step, total, scale, dofs, f_load, inv_free, dt, external):
+    """The energy scale of `energy_check`, the energies in play: the largest of the energy at step 0
+    (initial velocities), the previous scale (so the largest |external work| so far: a moving support
+    may take back the work it did, W -> 0 while the energies stay) and the half-step kinetic energy of
+    the loads at this step, sum_d free_d dt^2 f_d^2 / (8 m_d). That is the kinetic energy that v_n = v(n - 1/2) + dt/2 a_n
     counts before the trapezoidal work has booked anything: a load starting (or jumping) at t_n gives
     kinetic - work = dt^2 f^2 / (8 m) on a free mass. It is bounded by the loads, so an instability,
     which grows exponentially, still crosses the bound."""
@@ -297,14 +298,15 @@ def energy_scale(step, total, scale, dofs, f_load, inv_free, dt):
         d = dofs[p]
         half += flat[d] * f_load[p] * f_load[p]
     half *= 0.125 * dt * dt
-    return max(scale, half)
+    return max(scale, half, abs(external))
 
 
 @nb.njit(cache=True, nogil=True)
 def energy_check(step, total, external, scale):
     """1 if the energy kinetic + strain + dissipated is not finite; 2 if, after 10 steps (once the
-    trapezoidal work has caught up), it exceeds twice the larger of the external work and the initial
-    energy `scale` (an instability grows exponentially and crosses that bound within a few steps); else 0."""
+    trapezoidal work has caught up), it exceeds twice the larger of the external work and the energy
+    `scale` (`energy_scale`: an instability grows exponentially and crosses that bound within a few
+    steps); else 0."""
     if not math.isfinite(total):
         return 1
     if step >= 10 and total > 2.0 * max(external, scale) + 1e-30:

@@ -260,16 +260,13 @@ def build_model(scene: Scene) -> Model:
         idx, _ = select(scene, p, iv.select, f"initial_velocity.{name}.select")
         v0[idx, 0], v0[idx, 1] = iv.value
     v0.ravel()[fixed] = 0.0
-    moving: dict[int, tuple[float, float]] = {}
+    held = _held_motions(scene, p)
     for name, s in scene.supports.items():
         idx, _ = select(scene, p, s.select, f"supports.{name}.select")
         for k, comp in enumerate("xy"):
             if comp in s.dofs:
                 v0[idx, k] = s.velocity[k] if s.velocity_ramp == 0.0 else 0.0
-                for d in 3 * idx + k:
-                    moving.pop(int(d), None)
-                    if s.velocity[k] != 0.0:
-                        moving[int(d)] = (s.velocity[k], s.velocity_ramp)
+    moving = {d: (v, ramp) for d, (_, v, ramp) in held.items() if v != 0.0}
     dofs = np.array(sorted(moving), np.int64)
     moving_dofs = MovingDofs(dofs, np.array([moving[d][0] for d in dofs]), np.array([moving[d][1] for d in dofs]))
     sol = scene.solver
@@ -393,6 +390,31 @@ def _crack_band(mats, mi, mj, r0, par, col, band: float) -> None:
                                  f"is too short for springs of length {r0[sel].max():.4g} m (snap-back); must be > "
                                  f"{r0[sel].max() / (1 + E / Es):.4g} m")
             par[sel, col] = 1.0 / inv
+
+
+def _held_motions(scene: Scene, p: Particles) -> dict[int, tuple[str, float, float]]:
+    """Every held translation dof -> (support, velocity, ramp). A dof that two supports hold at different
+    velocities (or ramps; at rest counts as velocity 0), or a support moving particles next to a symmetry
+    plane across it (their mirror images move the other way), is refused by name, as the FEM does."""
+    held: dict[int, tuple[str, float, float]] = {}
+    for name, s in scene.supports.items():
+        idx, _ = select(scene, p, s.select, f"supports.{name}.select")
+        for k, comp in enumerate("xy"):
+            if comp not in s.dofs:
+                continue
+            near = [m.name for m in scene.symmetry.values() if "xy".index(m.axis) == k and
+                    np.any(np.abs(p.x[idx, k] - m.at) <= 0.5 * p.spacing * (1 + 1e-6))]
+            if s.velocity[k] != 0.0 and near:
+                raise SceneError(f"supports.{name}.velocity", list(s.velocity), f"moves particles next to symmetry "
+                                 f"plane '{near[0]}' across it (their mirror images move the other way)")
+            mine = (name, s.velocity[k], s.velocity_ramp if s.velocity[k] != 0.0 else 0.0)
+            for d in (3 * idx + k).tolist():
+                other = held.setdefault(d, mine)
+                if other[1:] != mine[1:]:
+                    raise SceneError(f"supports.{name}.velocity", list(s.velocity),
+                                     f"holds {comp} of particles that support '{other[0]}' holds at another velocity "
+                                     f"({other[1]:g} m/s, ramp {other[2]:g} s): a dof has one prescribed motion")
+    return held
 
 
 def _fixed_dofs(scene: Scene, p: Particles) -> np.ndarray:

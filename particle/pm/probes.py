@@ -217,6 +217,10 @@ def _opening_terms(model: Model, pr: Probe) -> list[Term]:
     """u(k2) - u(k1) along x, y, or the unit vector n from point 1 to point 2."""
     (a, b) = pr.between
     k1, k2 = _nearest_particle(model, a), _nearest_particle(model, b)
+    if k1 == k2:
+        raise SceneError(f"probes.{pr.name}.between", [list(a), list(b)], f"both points are nearest particle {k1}: "
+                         f"the opening would read 0; put them on particles at least a spacing "
+                         f"({model.particles.spacing:g} m) apart")
     if pr.component == "normal":
         d = np.subtract(b, a) / np.hypot(b[0] - a[0], b[1] - a[1])
         return [(("U",), np.array([3 * k2, 3 * k2 + 1, 3 * k1, 3 * k1 + 1]), np.array([d[0], d[1], -d[0], -d[1]]))]
@@ -225,8 +229,9 @@ def _opening_terms(model: Model, pr: Probe) -> list[Term]:
 
 
 def _reaction_terms(model: Model, pr: Probe) -> list[Term]:
-    """R = sum over the held dofs d of (m_d a_d - F_int,d), F_int from the bond stresses (small kinematics:
-    per bond f = A (sn e + tau t), t = (-ey, ex); F_i += ki f, F_j -= kj s f)."""
+    """R = sum over the held dofs d of (m_d a_d - F_int,d) / n_d, F_int from the bond stresses (small
+    kinematics: per bond f = A (sn e + tau t), t = (-ey, ex); F_i += ki f, F_j -= kj s f); n_d the number
+    of supports holding d in that component, so the reactions of supports sharing particles sum to the total."""
     if model.corotational:
         raise SceneError(f"probes.{pr.name}.kind", pr.kind, "is linear in the bond stresses only with "
                          "solver.kinematics = 'small'; allowed with corotational: the other probe kinds")
@@ -234,15 +239,20 @@ def _reaction_terms(model: Model, pr: Probe) -> list[Term]:
     idx, _ = select(model.scene, model.particles, s.select, f"supports.{s.name}.select")
     c = {"x": 0, "y": 1}[pr.component]
     b, A = model.bonds, model.area
-    held = np.zeros(model.particles.n, bool)
-    held[idx] = True
+    holders = np.zeros(model.particles.n)              # supports holding each particle in component c
+    for o in model.scene.supports.values():
+        if "xy"[c] in o.dofs:
+            holders[select(model.scene, model.particles, o.select, f"supports.{o.name}.select")[0]] += 1.0
+    share = np.zeros(model.particles.n)                # a held dof's reaction split among its supports
+    share[idx] = 1.0 / np.maximum(holders[idx], 1.0)
     e_c, t_c = (b.ex, -b.ey) if c == 0 else (b.ey, b.ex)
     sign = (b.sx if c == 0 else b.sy)
-    k = -np.where(held[b.i], b.ki, 0.0) + np.where(held[b.j], b.kj * sign, 0.0)      # R = -F_int
+    k = -b.ki * share[b.i] + b.kj * sign * share[b.j]      # R = -F_int
     ids = np.flatnonzero(k != 0.0)
     terms = _bond_terms(model, ids, k[ids] * A * e_c[ids], k[ids] * A * t_c[ids])
     dofs = 3 * idx + c
     pos = np.flatnonzero(np.isin(model.moving.dofs, dofs))
     if len(pos):
-        terms.append((("A",), pos, model.particles.inertia.reshape(-1)[model.moving.dofs[pos]]))
+        terms.append((("A",), pos, model.particles.inertia.reshape(-1)[model.moving.dofs[pos]]
+                      * share[model.moving.dofs[pos] // 3]))
     return terms
