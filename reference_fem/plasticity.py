@@ -111,10 +111,10 @@ def flow_stress(sy: float, H: float, ebar: np.ndarray, de: np.ndarray, D: float,
     if inv_q <= 0.0 or dt <= 0.0:
         return base, np.full_like(base, H)
     x = np.maximum(de, 0.0) / (dt * D)
-    R = 1.0 + x ** inv_q
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dR = np.where(x > 0.0, inv_q * x ** (inv_q - 1.0) / (dt * D), np.inf)
-    return base * R, H * R + base * dR
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):      # a small q: x^(1/q) may be inf
+        R = 1.0 + x ** inv_q
+        dR = np.where(x > 0.0, inv_q * x ** (inv_q - 1.0) / (dt * D), np.inf if inv_q < 1.0 else inv_q * 0.0 ** (inv_q - 1.0) / (dt * D))
+        return base * R, (H * R if H else 0.0) + base * dR
 
 
 def _bracketed_newton(g, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-12, max_iter: int = 200,
@@ -160,12 +160,14 @@ def j2_hardening(eps: np.ndarray, eps_p: np.ndarray, ebar: np.ndarray, E: float,
         return sig, eps_p, de, flow
     eb, qt = ebar[yld], q_tr[yld]
     eps_p = eps_p.copy()
-    power = 1.0 / inv_q if inv_q > 0.0 and dt > 0.0 else 1.0
+    power = 1.0 / inv_q if 0.0 < inv_q < 1.0 and dt > 0.0 else 1.0     # q > 1 only: for q < 1 the slope is 0 at
+                                                                       # x = 0, and x^(1/q) would underflow to 0
+    iters = 200 + int(20 * inv_q)      # Newton on the steep (de/(dt D))^(1/q) of a small q moves ~q per step
     if ncomp == 6:
         def g(d):
             f, df = flow_stress(sigma_y, H, eb, d, D, inv_q, dt)
             return qt - 3.0 * G * d - f, -3.0 * G - df, qt
-        d = _bracketed_newton(g, np.zeros(len(qt)), (qt - sigma_y - H * eb) / (3.0 * G), power=power)
+        d = _bracketed_newton(g, np.zeros(len(qt)), (qt - sigma_y - H * eb) / (3.0 * G), max_iter=iters, power=power)
         s = sig[yld].copy()
         p = s[:, :3].mean(axis=1, keepdims=True)
         s[:, :3] -= p
@@ -195,7 +197,7 @@ def j2_hardening(eps: np.ndarray, eps_p: np.ndarray, ebar: np.ndarray, E: float,
             f, df = flow_stress(sigma_y, H, eb, d, D, inv_q, dt)
             return q - f, dq - df * (2.0 / 3.0) * (q + x * dq), qt
         hi = (qt / (sigma_y + H * eb) - 1.0) / min(al, be)     # q(x) <= qt / (1 + min(al, be) x): g(hi) <= 0
-        x = _bracketed_newton(g, np.zeros(len(qt)), hi, power=power)
+        x = _bracketed_newton(g, np.zeros(len(qt)), hi, max_iter=iters, power=power)
         ca, cb = 1.0 + al * x, 1.0 + be * x
         b1, b2, b3 = a1 / ca, a2 / cb, a3 / cb
         s = np.column_stack([(b1 - b2) / np.sqrt(2.0), (b1 + b2) / np.sqrt(2.0), b3])

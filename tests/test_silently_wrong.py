@@ -66,3 +66,23 @@ def test_two_supports_on_the_same_particles_share_the_reaction():
     assert np.abs(ref).max() > 100.0
     np.testing.assert_allclose(two.columns["r_end"] + two.columns["r_twin"], ref, rtol=1e-9, atol=1e-9 * abs(ref).max())
     np.testing.assert_allclose(two.columns["r_end"], 0.5 * ref, rtol=1e-9, atol=1e-9 * abs(ref).max())
+
+
+@pytest.mark.verification
+@pytest.mark.parametrize("ncomp", [3, 6])
+@pytest.mark.parametrize("q", [0.03, 0.01, 0.001])
+def test_fem_cowper_symonds_with_a_small_q_yields(ncomp, q):
+    """The return map of a strain step far past yield (3e-3, sigma_y = 300 MPa, D = 40.4 /s, dt = 1 us) ends
+    on the flow surface, and as q -> 0 the increment tends to its rate limit dt D (R = 1 + (de/(dt D))^(1/q)
+    jumps there); with q = 0.03 it stayed elastic (5.9e8 Pa against a flow stress of 3e8)."""
+    import warnings
+
+    from reference_fem.plasticity import j2_hardening, von_mises
+    dt, D = 1e-6, 40.4
+    eps = np.zeros((1, ncomp))
+    eps[0, 0] = 3e-3
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sig, _, de, flow = j2_hardening(eps, np.zeros((1, ncomp)), np.zeros(1), 2e11, 0.3, 3e8, 0.0, D, 1 / q, dt)
+    assert von_mises(sig)[0] == pytest.approx(flow[0], rel=1e-9)
+    assert 0.95 < de[0] / (dt * D) < 1.0
