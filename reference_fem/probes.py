@@ -13,8 +13,9 @@
 - opening: u(p2) - u(p1), each the mean over the nodes nearest to the point; component x, y or normal
   (along the unit vector from p1 to p2) [m].
 - reaction: the force the support exerts on the body, summed over its held DOFs in that direction:
-  R = f_int - f_ext on those DOFs (static: the held nodes' own inertia is the support's) [N]; 2D forces
-  carry the thickness, so this is over the full width.
+  R = f_int - f_ext on those DOFs (static: the held nodes' own inertia is the support's) [N], split
+  evenly on a DOF that several supports hold (their reactions sum to the total); 2D forces carry the
+  thickness, so this is over the full width.
 """
 from __future__ import annotations
 
@@ -121,9 +122,12 @@ def build_probes(fm: FemMesh, probes: dict[str, Probe], B: sp.csr_matrix, w: np.
         elif p.kind == "opening":
             row = _opening_row(fm, p, tol)
             out[name] = (lambda r: lambda s: float(r @ s.u))(row)
-        elif p.kind == "reaction":
-            dofs = supports[p.support][{"x": 0, "y": 1}[p.component]]
-            out[name] = (lambda d: lambda s: float(s.f_int[d].sum() - s.f_ext[d].sum()))(dofs)
+        elif p.kind == "reaction":            # a DOF held by n supports: 1/n of its reaction to each
+            k = {"x": 0, "y": 1}[p.component]
+            dofs = supports[p.support][k]
+            holders = np.concatenate([h[k] for h in supports.values() if k in h])
+            share = 1.0 / np.bincount(holders, minlength=fm.n_dofs)[dofs]
+            out[name] = (lambda d, w: lambda s: float(w @ (s.f_int[d] - s.f_ext[d])))(dofs, share)
         elif p.kind == "energy":
             out[name] = (lambda k: lambda s: float(s.energy[k]))(p.component)
         else:

@@ -53,10 +53,11 @@ def test_an_opening_whose_points_share_a_particle_is_refused(tmp_path, capsys, m
 
 
 @pytest.mark.verification
-def test_two_supports_on_the_same_particles_share_the_reaction():
-    """A second pinned support on the end span of T1: the two reactions sum to the one of the single support
+@pytest.mark.parametrize("method", ["pm", "fem"])
+def test_two_supports_on_the_same_particles_share_the_reaction(method):
+    """A second roller on the end span of T1: the two reactions sum to the one of the single support
     (each reported the full reaction: 1038 + 1038 N against a 2024 N load)."""
-    sets = ["solver.t_end=5e-4", "output.frames_every=0", "output.history_every=50",
+    sets = ["solver.t_end=5e-4", "output.frames_every=0", "output.history_every=50", f'solver.method="{method}"',
             'probes.r_end={kind="reaction", support="end", component="y"}']
     one = simulate(load_scene(T1, sets), progress=False)
     twin = 'supports.twin={kind="roller", fix="y", select={edge="left", span=[0.08, 0.12]}}'
