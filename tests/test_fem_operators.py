@@ -1,6 +1,7 @@
 """Precomputed FEM operators, selections, loads, time step rules and helpers."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -116,7 +117,10 @@ def test_time_step_rules():
     with pytest.raises(SceneError) as err:
         build_model(scene(f"solver.dt={0.95 * limit}"))
     assert err.value.field == "solver.dt"
-    assert build_model(scene(f"solver.dt={0.85 * limit}")).dt == pytest.approx(0.85 * limit)
+    asked, t_end = 0.85 * limit, scene().solver.t_end        # the rule of every solver: ceil(t_end/dt) steps
+    given = build_model(scene(f"solver.dt={asked}"))
+    assert given.steps == math.ceil(t_end / asked - 1e-9) and given.dt == pytest.approx(t_end / given.steps)
+    assert given.dt <= asked
 
 
 def test_non_finite_run_aborts_with_message():

@@ -15,6 +15,7 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_bad_input import write_toml
@@ -134,8 +135,10 @@ PROFILE = settings(max_examples=EXAMPLES, deadline=None, derandomize=not LONG, d
                    suppress_health_check=list(HealthCheck))
 
 
+@pytest.mark.slow
 def test_generated_command_lines_keep_the_run_folder_rules(capsys):
     outcomes: Counter = Counter()
+    exits: Counter = Counter()
     first: dict[str, tuple] = {}
 
     @PROFILE
@@ -155,11 +158,12 @@ def test_generated_command_lines_keep_the_run_folder_rules(capsys):
             after_out = snapshot(out) if out.exists() else {}
             what = raised or classify(rc, err, out, folder, before_out, after_out, before_outside, snapshot(root, out))
         outcomes[what] += 1
+        exits[f"exit {rc}, folder {folder}"] += 1
         first.setdefault(what, (folder, argv, err[-1:] if err else [], raw.get("solver", {}).get("method")))
 
     one()
     log = os.environ.get("PARTICLE_FUZZ_LOG")
     if log:
-        Path(log).write_text(json.dumps({"counts": outcomes, "first": first}, indent=1, default=str) + "\n")
+        Path(log).write_text(json.dumps({"counts": outcomes, "exits": dict(sorted(exits.items())), "first": first}, indent=1, default=str) + "\n")
     assert set(outcomes) == {"ok"}, {k: (v, first[k]) for k, v in outcomes.items() if k != "ok"}
     assert sum(outcomes.values()) >= min(EXAMPLES, 20)
