@@ -88,7 +88,10 @@ def test_opening_and_reaction_probes_on_an_elastic_bar():
     force = 2e11 * 0.05 * 0.02 * eps                           # uniaxial stress (rollers let the bar contract)
     # the ramp is 10 transits of the bar; what rings on after it is < 0.5 % of the force
     assert c["pull"][-1] == pytest.approx(force, rel=5e-3)
-    assert c["hold"][-1] == pytest.approx(-force, rel=5e-3)
+    raw = bar()                         # the corner pin also holds x there: the left end's force is shared
+    raw["probes"]["corner_x"] = {"kind": "reaction", "support": "corner", "component": "x"}
+    c2 = simulate(parse_scene(raw), progress=False)[1]
+    assert c2["hold"][-1] + c2["corner_x"][-1] == pytest.approx(-force, rel=5e-3)
     assert abs(c["shear"][-1]) < 1e-3 * force
     assert c["stretch"][-1] == pytest.approx(du, rel=1e-9)
     assert c["neck"][-1] == pytest.approx(-0.25 * eps * 0.05, rel=5e-3)                # -nu eps h
