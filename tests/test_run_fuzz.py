@@ -159,7 +159,7 @@ def test_generated_command_lines_keep_the_run_folder_rules(capsys):
             what = raised or classify(rc, err, out, folder, before_out, after_out, before_outside, snapshot(root, out))
         outcomes[what] += 1
         exits[f"exit {rc}, folder {folder}"] += 1
-        first.setdefault(what, (folder, argv, err[-1:] if err else [], raw.get("solver", {}).get("method")))
+        first.setdefault(what, (folder, argv, err[-1:] if err else [], raw))
 
     one()
     log = os.environ.get("PARTICLE_FUZZ_LOG")

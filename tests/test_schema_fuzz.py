@@ -167,7 +167,8 @@ def mutations(draw, raw: dict) -> tuple[dict, str | None]:
                 raw.pop("initial_velocity", None)
                 raw.pop("weaken", None)
             expect = ""
-        if kind in ("line_on_face", "degenerate") and raw.get("solver", {}).get("method") == "fem":
+        solver = raw.get("solver") if isinstance(raw.get("solver"), dict) else {}       # a mutation may replace it
+        if kind in ("line_on_face", "degenerate") and solver.get("method") == "fem":
             expect = None               # the FEM reads lines and stresses on its own mesh (see the report)
     return raw, (expect if n == 1 else None)
 
