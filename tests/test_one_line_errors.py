@@ -122,6 +122,7 @@ def test_info_names_the_run_time_estimate_once(capsys):
     assert "run_time_estimate_s" in out and "estimated_run_time_s" not in out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [["-m", "particle.core.cli", "--version"], ["-m", "studies", "--version"]])
 def test_version(argv):
     res = subprocess.run([sys.executable, *argv], cwd=ROOT, capture_output=True, text=True, timeout=120)
@@ -185,6 +186,7 @@ def test_studies_report_with_missing_cases_exits_non_zero(tmp_path, capsys):
     assert "report not written" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_studies_list_into_a_closed_pipe_ends_quietly():
     res = subprocess.run(f"{sys.executable} -m studies list | head -1", shell=True, cwd=ROOT, capture_output=True,
                          text=True, timeout=120)
