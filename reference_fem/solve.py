@@ -121,7 +121,7 @@ def time_step(scene: Scene, omega: float) -> tuple[float, int]:
                              f"{limit:.6g} s (max {MAX_SAFETY * limit:.6g} s)")
         steps = max(1, math.ceil(t_end / dt - 1e-9))
         return t_end / steps, steps
-    steps = math.ceil(t_end / (scene.solver.safety * limit) - 1e-9)
+    steps = max(1, math.ceil(t_end / (scene.solver.safety * limit) - 1e-9))     # t_end below one step: one
     return t_end / steps, steps
 
 

@@ -220,3 +220,13 @@ def test_a_damaged_cache_entry_is_run_again(tmp_path, monkeypatch, capsys, damag
     assert (entry / "history.csv").read_bytes() == history
     import pandas as pd
     assert pd.read_csv(io.BytesIO(history), comment="#").shape == again.history.shape
+
+
+def test_a_run_shorter_than_one_stable_step_takes_one_step_on_the_fem(tmp_path, capsys):
+    """Found by the long fuzz: mass_scaling = 1e30 makes 2/omega_max exceed t_end; the FEM's step count was
+    0 (ZeroDivisionError), the PM's rule gives one step of t_end."""
+    out = tmp_path / "run"
+    assert main(["run", str(T1), "--solver", "fem", "--out", str(out), "--quiet", "--set", "solver.mass_scaling=1e30",
+                 "--set", "solver.t_end=4e-6", "--set", "output.frames_every=0"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "complete" and s["steps"] == 1 and s["dt"] == pytest.approx(4e-6)
