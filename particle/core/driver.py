@@ -25,6 +25,7 @@ import numpy as np
 
 from . import checkpoint as ck
 from .energy import energy_error, inertia_ratio
+from .outdir import begin, retire
 from .output import FrameWriter, peak_memory_mb, probe_peaks, write_history, write_summary
 from .scene import Scene
 from .signals import interruptible
@@ -163,15 +164,16 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
     (default `solver.method`)."""
     solver = solver or scene.solver.method
     o = scene.output
-    hist = Every(o.history_every, o.history_dt, stepper.dt)
-    frm = Every(o.frames_every, o.frames_dt, stepper.dt)
+    cap = n_steps + 1                   # an interval past the last step means step 0 and the last only
+    hist = Every(min(o.history_every, cap), o.history_dt, stepper.dt)
+    frm = Every(min(o.frames_every, cap), o.frames_dt, stepper.dt)
     frames = FrameWriter(out) if out is not None and frame is not None and (o.frames_every or o.frames_dt) else None
     if frames is None:
         every = hist
     elif o.history_dt or o.frames_dt:
         every = Either(hist, frm)
     else:
-        every = Every(math.gcd(o.history_every, o.frames_every))
+        every = Every(math.gcd(hist.steps, frm.steps))
     t_rec: list[float] = []
     rows: list[np.ndarray] = []
     output_time = {"sampling": 0.0, "writing": 0.0}
@@ -218,7 +220,13 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
             state = {k[6:]: v for k, v in arrays.items() if k.startswith("state.")}
             if arrays["rec.samples"].shape[1:] != (n_samples,):
                 raise ValueError(f"records have {arrays['rec.samples'].shape[1:]} samples, the run needs {n_samples}")
+            dt = stepper.dt
             stepper.restore(state, meta["state"])
+            n = meta["state"].get("n", stepper.n)         # as saved (a crafted 2.5 or 1e9 is refused, not cast)
+            if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= n_steps or stepper.n != n:
+                raise ValueError(f"its step counter n = {n!r} is outside 1 .. {n_steps}")
+            if stepper.dt != dt or len(arrays["rec.t"]) != int(np.count_nonzero(hist.hits(np.arange(n)))):
+                raise ValueError(f"its time step or its {len(arrays['rec.t'])} records do not fit step {n} of this run")
             t_rec[:] = list(arrays["rec.t"])
             rows[:] = list(arrays["rec.samples"])
             if frames is not None:
@@ -231,11 +239,10 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
                       "rec.samples": samples()},
                 {"state": meta, "frames": frames.entries if frames else []}, digest)
 
-    ck_every = scene.output.checkpoint_every if out is not None else 0
-    if out is not None:
-        write_summary(out / "summary.json", {"status": "running", "reason": "the run has not finished",
-                                             "solver": solver, "scene": scene.title,
-                                             "scene_digest": digest})
+    ck_every = min(scene.output.checkpoint_every, cap) if out is not None else 0
+    if out is not None:                 # the set-up has passed: the run's first write (`outdir.begin`)
+        begin(out, digest, resume, {"status": "running", "reason": "the run has not finished", "solver": solver,
+                                    "scene": scene.title, "scene_digest": digest})
     status, reason = "complete", None
     t_run = time.perf_counter()
     with interruptible() as flag:
@@ -276,8 +283,9 @@ def summary(scene: Scene, run: Outcome, dt: float, n_steps: int, setup_time: flo
 
 
 def finish(out: Path | None, result: Result) -> Result:
-    """Write history.csv and summary.json of a finished (or stopped) run to `out`, if given; the time
-    spent on history.csv is added to the summary's `output_time_s` (writing, total)."""
+    """Write history.csv and summary.json of a finished (or stopped) run to `out`, if given, then remove
+    what an earlier run left there and this one did not replace (`outdir.retire`); the time spent on
+    history.csv is added to the summary's `output_time_s` (writing, total)."""
     if out is not None:
         t0 = time.perf_counter()
         write_history(out / "history.csv", result.t, result.columns, result.units)
@@ -287,4 +295,5 @@ def finish(out: Path | None, result: Result) -> Result:
             times["writing"] += spent
             times["total"] += spent
         write_summary(out / "summary.json", result.summary)
+        retire(out)
     return result
