@@ -80,7 +80,10 @@ def _subtract_scaled(w: np.ndarray, a: float, x: np.ndarray, tmp: np.ndarray) ->
 def omega_max(model: Model, tol: float = 1e-8) -> float:
     """omega_max [rad/s] of the model's elastic springs: the closed form on a regular lattice, else an
     eigenvalue run capped by rigorous bounds (module docstring); the path taken goes to
-    `model.choices["stable_time_step"]`."""
+    `model.choices["stable_time_step"]`; 0 for a model without a bond (nothing to strain)."""
+    if model.bonds.n == 0:
+        model.choices["stable_time_step"] = "none: the model has no bond"
+        return 0.0
     reason = irregular(model)
     bound = bulk_bound(model)
     if not reason:
