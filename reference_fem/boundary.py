@@ -1,9 +1,14 @@
 """Scene selections on the FEM nodes: supports (at rest or moving), symmetry planes, loads, initial velocities.
 
 Selections act on the in-plane position (x, y); in 3D every node through the thickness at that
-position is selected. point -> the nodes nearest to the point; box -> nodes inside (inclusive);
-edge -> nodes on the outer edge (of `body`, else of the bodies' bounding box) whose coordinate along
-the edge lies in `span` (inclusive, tolerance 1e-9 of the model size). Edge loads are a uniform
+position is selected. point -> the one in-plane node position nearest to the point; box -> nodes inside
+(inclusive); edge -> nodes on the outer edge (of `body`, else of the bodies' bounding box) whose
+coordinate along the edge lies in `span` (inclusive, tolerance 1e-9 of the model size); a zero-length
+span -> the one node position of that edge nearest to the point. A point acts as one point: holding
+every node around it would clamp the rotation there. At a tie the position of smallest coordinates
+(x, then y) is taken: the point moves by at most half a node spacing (h / (2 order); 0 where a node
+lies on it). A `fixed` support holds displacements only (no node has a rotation): on one node
+position it would be a pin, and is refused by name (use pinned, or select several nodes). Edge loads are a uniform
 traction over the part of the edge inside `span`, as consistent nodal forces (Gauss rule on the
 overlap of each element facet with the span: exact for partial facets); point and box loads are
 split equally among the selected nodes.
@@ -50,8 +55,7 @@ def select_nodes(fm: FemMesh, sel: Selection, scene: Scene) -> np.ndarray:
         x0, y0, x1, y1 = _box(scene, sel.body)
         ok = (xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol) & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol)
     if sel.kind == "point":
-        d = np.where(ok, np.hypot(*(xy - np.asarray(sel.point)).T), np.inf)
-        pick = d <= d.min() + tol
+        pick = _nearest(xy, np.where(ok, np.hypot(*(xy - np.asarray(sel.point)).T), np.inf), tol)
     elif sel.kind == "box":
         x0, y0, x1, y1 = sel.box
         pick = ok & (xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol) & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol)
@@ -60,8 +64,21 @@ def select_nodes(fm: FemMesh, sel: Selection, scene: Scene) -> np.ndarray:
         pick = ok & (np.abs(xy[:, axis] - at) <= tol)
         if sel.span is not None:
             s = xy[:, 1 - axis]
-            pick &= (s >= sel.span[0] - tol) & (s <= sel.span[1] + tol)
+            if sel.span[1] - sel.span[0] <= tol:
+                pick = _nearest(xy, np.where(pick, np.abs(s - sel.span[0]), np.inf), tol)
+            else:
+                pick &= (s >= sel.span[0] - tol) & (s <= sel.span[1] + tol)
     return np.flatnonzero(pick)
+
+
+def _nearest(xy: np.ndarray, dist: np.ndarray, tol: float) -> np.ndarray:
+    """Mask of the nodes at the one in-plane position of smallest `dist` (inf: not a candidate; none if
+    all are); at a tie within tol the position of smallest (x, y)."""
+    tied = np.flatnonzero(dist <= dist.min() + tol) if np.isfinite(dist.min()) else np.zeros(0, int)
+    if tied.size == 0:
+        return np.zeros(len(xy), bool)
+    at = xy[tied[np.lexsort(xy[tied].T[::-1])[0]]]
+    return np.all(np.abs(xy - at) <= tol, axis=1)
 
 
 def support_dofs(fm: FemMesh, scene: Scene) -> dict[str, dict[int, np.ndarray]]:
@@ -71,6 +88,9 @@ def support_dofs(fm: FemMesh, scene: Scene) -> dict[str, dict[int, np.ndarray]]:
         nodes = select_nodes(fm, sup.select, scene)
         if nodes.size == 0:
             raise SceneError(f"supports.{name}.select", sup.select, "selects no FEM node")
+        if sup.kind == "fixed" and len(np.unique(np.round(fm.nodes[nodes, :2] / _tol(scene)), axis=0)) == 1:
+            raise SceneError(f"supports.{name}.kind", sup.kind, "holds one FEM node position, which has no "
+                             "rotation to fix: allowed there pinned or roller (or select several nodes for fixed)")
         dirs = range(fm.dim) if sup.kind in ("fixed", "pinned") else [AXES[d] for d in sup.dofs]
         out[name] = {k: fm.dim * nodes + k for k in dirs}
     return out

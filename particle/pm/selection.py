@@ -11,14 +11,19 @@ def select(scene: Scene, p: Particles, sel: Selection, field: str) -> tuple[np.n
     """Indices and weights (summing to 1) of the selected particles; refuse an empty selection.
 
     point: the nearest particle; box: centres inside (equal weights); edge: the outer row on that
-    face, each weighted by the overlap of its face [c - D/2, c + D/2] with `span`.
+    face, each weighted by the overlap of its face [c - D/2, c + D/2] with `span`; a zero-length span
+    (a support or load at a point of the edge) takes the one particle of that row nearest to the point,
+    so that it acts as a point: holding two particles either side would clamp the beam's rotation there.
+    Where the point lies between two particles (a tie) the one at the smaller coordinate is taken (of x,
+    then y, for a point): the point moves by at most D/2 (the span error; D/2 for every point support
+    of one edge on the same side, so the distance between two such supports is kept).
     """
     D = p.spacing
     tol = 1e-9 * D
     cand = np.arange(p.n) if sel.body is None else np.flatnonzero(p.body == p.body_names.index(sel.body))
     x = p.x[cand]
     if sel.kind == "point":
-        k = int(np.argmin(np.hypot(x[:, 0] - sel.point[0], x[:, 1] - sel.point[1])))
+        k = _nearest(np.hypot(x[:, 0] - sel.point[0], x[:, 1] - sel.point[1]), x, tol)
         return cand[[k]], np.ones(1)
     if sel.kind == "box":
         x0, y0, x1, y1 = sel.box
@@ -34,14 +39,21 @@ def select(scene: Scene, p: Particles, sel: Selection, field: str) -> tuple[np.n
             overlap = np.ones(len(along))
         else:
             overlap = np.clip(np.minimum(along + D / 2, sel.span[1]) - np.maximum(along - D / 2, sel.span[0]), 0, None)
-            if sel.span[1] - sel.span[0] <= tol:       # a zero-length span picks the particle(s) over that point
-                overlap = (np.abs(along - sel.span[0]) <= D / 2 + tol).astype(float)
+            if sel.span[1] - sel.span[0] <= tol:       # a zero-length span: the one particle nearest the point
+                overlap = np.zeros(len(along))
+                overlap[_nearest(np.abs(along - sel.span[0]), along[:, None], tol)] = 1.0
         idx = cand[outer][overlap > 0]
         w = overlap[overlap > 0]
         w = w / w.sum() if len(w) else w
     if len(idx) == 0:
         raise SceneError(field, _describe(sel), "selects no particle")
     return idx, w
+
+
+def _nearest(dist: np.ndarray, coords: np.ndarray, tol: float) -> int:
+    """Index of the smallest distance; at a tie (within tol) the one of smallest coordinates (lexicographic)."""
+    tied = np.flatnonzero(dist <= dist.min() + tol)
+    return int(tied[np.lexsort(coords[tied].T[::-1])[0]])
 
 
 def _describe(sel: Selection) -> dict:
