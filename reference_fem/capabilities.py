@@ -28,8 +28,8 @@ TABLE: dict[str, tuple[str, str]] = {
                                                 "reaches it stops, naming the field"),
     **{f"materials.concrete.{k}": (REFUSED, "its concrete cracks in tension (Rankine crack band) and is elastic "
                                    "in shear and compression") for k in CONCRETE_REFUSED},
-    "supports.kind=fixed": (CONDITIONAL, "on an edge or a box (translations); on a single point refused: a node "
-                            "holds no rotation"),
+    "supports.kind=fixed": (CONDITIONAL, "on an edge or a box of several node positions (translations); on a "
+                            "single point or one node position refused: a node holds no rotation"),
     "notches": (HONOURED, "mesh split along mesh lines (notches.py); other segments refused there"),
     "weaken": (CONDITIONAL, "only when every material is elastic (a strength factor then changes nothing)"),
     "solver.kinematics": (REFUSED, "small strain only"),

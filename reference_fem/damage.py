@@ -1,20 +1,30 @@
 """Crack-band isotropic damage of concrete in tension (Rankine), one damage value per element.
 
-Effective stress sbar = D eps (initial moduli; plane stress in 2D). The equivalent strain of an element
-is the largest principal effective stress over its quadrature points, divided by E, and kappa is its
-largest value so far (the element is the crack band: it cracks where its most stressed point reaches
-ft, and softens as a whole):
-    e = max_q max(sbar_1, 0) / E,   kappa = max_t e,   sigma = (1 - d(kappa)) D eps at every point of the element.
-Uniaxial softening curve s(kappa) = (1 - d) E kappa, e0 = ft / E:
-    linear:       s = ft (ef - kappa) / (ef - e0) for e0 < kappa < ef, 0 beyond
-    exponential:  s = ft exp(-(kappa - e0) / es)
-The energy per unit volume to full softening, g = ft ef / 2 (linear) or ft (e0 / 2 + es) (exponential),
-is G_F / h with h the crack-band width of the element = the square root of its in-plane area (the
-structured meshes have square elements: h is their edge), so the energy per crack area is G_F at every
-mesh size:  ef = 2 G_F / (ft h),  es = G_F / (ft h) - e0 / 2.  Both need h < 2 E G_F / ft^2 (else the
-element would snap back: refused, naming the field).
+Effective stress sbar = D eps (initial moduli; plane stress in 2D). The element is the crack band and
+softens as a whole; the softening is scaled by its width h as if the strain were uniform across the band,
+so the damage is driven by the band-averaged strain: the band normal is the mesh axis a nearest to the
+principal direction of the element's mean effective stress; the effective stress is averaged (weights
+w_q) along each line of quadrature points parallel to a (across the band: kappa h is then the mean opening
+across it), and the equivalent strain is the largest principal value over these lines (along the crack
+the element still cracks where its most stressed line reaches ft), divided by E; kappa is its largest
+value so far:
+    e = max_lines max(principal_1(sum_{q in line} w_q sbar_q / sum_{q in line} w_q), 0) / E,   kappa = max_t e,
+    sigma = (1 - d(kappa)) D eps at every point of the element.
+(Driving it by the most stressed quadrature point instead let coarse quadratic elements, whose strain
+varies across the band, open less than kappa h and dissipate too little: issue 26.)
+Uniaxial softening curve s(kappa) = (1 - d) E kappa, e0 = ft / E, one of the scene's laws
+(`particle.core.softening`: linear, exponential, the bilinear law of fib Model Code 2010 5.1.5.2, the
+curve of Cornelissen, Hordijk & Reinhardt 1986), in the band strain beyond the peak:
+    s = ft phi((kappa - e0) / delta)  for kappa > e0,   e.g. linear: ft (ef - kappa) / (ef - e0), ef = e0 + delta;
+                                                        exponential: ft exp(-(kappa - e0) / es), es = delta.
+The energy per unit volume to full softening, g = ft e0 / 2 + ft delta PHI, is G_F / h with h the
+crack-band width of the element = the square root of its in-plane area (the structured meshes have
+square elements: h is their edge), so the energy per crack area is G_F at every mesh size:
+delta = (G_F / h - ft e0 / 2) / (ft PHI)  (linear: ef = 2 G_F / (ft h), exponential: es = G_F / (ft h) - e0 / 2).
+Every law needs h < 2 E G_F / ft^2 (else the element would snap back: refused, naming the field).
 A crack running on from a notch tip along the notch's mesh line lies on element edges: its band is the
-pair of elements either side of the line (width 2 h, one kappa for both; notches.tip_pairs), so that the
+pair of elements either side of the line (width 2 h, one kappa for both, each line of quadrature points
+averaged over both elements; notches.tip_pairs), so that the
 mirror-symmetric state does not soften two one-element bands, which would dissipate up to 2 G_F.
 Without fracture_energy (the paper's reading): linear softening of slope Es = softening_modulus in
 strain, ef = e0 + ft / Es, the same at every mesh size (no regularisation, as in the paper); with a
@@ -35,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from particle.core.scene import Material, SceneError
+from particle.core.softening import LAWS, band_delta, curve_array
 
 
 @dataclass(frozen=True)
@@ -42,20 +53,30 @@ class Softening:
     """Softening law of one material at one crack-band width."""
     E: float
     e0: float            # strain at the tensile strength
-    ef: float            # linear: strain at zero stress
-    es: float            # exponential: decay strain (0 for linear)
-    exponential: bool
+    delta: float         # band strain beyond the peak per unit of the curve's argument
+    law: str             # one of particle.core.softening.LAWS
     G_F: float           # energy per crack area it dissipates [J/m2] (at band width h)
     h: float             # crack-band width [m]
 
+    @property
+    def exponential(self) -> bool:
+        return self.law == "exponential"
+
+    @property
+    def ef(self) -> float:
+        """linear: strain at zero stress (inf for the other laws)."""
+        return self.e0 + self.delta if self.law == "linear" else np.inf
+
+    @property
+    def es(self) -> float:
+        """exponential: decay strain (0 for the other laws)."""
+        return self.delta if self.law == "exponential" else 0.0
+
     def damage(self, kappa: np.ndarray) -> np.ndarray:
-        """d(kappa) in [0, 1]."""
-        k = np.maximum(kappa, self.e0)
-        if self.exponential:
-            d = 1.0 - self.e0 / k * np.exp(-(k - self.e0) / self.es)
-        else:
-            d = 1.0 - self.e0 * np.maximum(self.ef - k, 0.0) / (k * (self.ef - self.e0))
-        return np.where(kappa > self.e0, d, 0.0)
+        """d(kappa) = 1 - ft phi((kappa - e0) / delta) / (E kappa) in [0, 1]."""
+        k = np.maximum(np.asarray(kappa, float), self.e0)
+        s = curve_array((k - self.e0) / self.delta, LAWS.index(self.law))
+        return np.where(kappa > self.e0, 1.0 - self.e0 * s / k, 0.0)
 
 
 def fracture_energy(mat: Material) -> tuple[float, bool]:
@@ -77,17 +98,14 @@ def softening(mat: Material, h: float) -> Softening:
     G_F, regular = fracture_energy(mat)
     if not regular:
         Es = mat.params["softening_modulus"]
-        ef = e0 + ft / Es
-        return Softening(E, e0, ef, 0.0, False, 0.5 * ft * ef * h, h)
+        return Softening(E, e0, ft / Es, "linear", 0.5 * ft * (e0 + ft / Es) * h, h)
     h_max = 2.0 * E * G_F / (ft * ft)
     if h >= h_max:
         field = "fracture_energy" if mat.params.get("fracture_energy", 0.0) > 0.0 else "crack_band_length"
         raise SceneError(f"materials.{mat.name}.{field}", mat.params[field],
                          f"gives snap-back in FEM elements of band width h = {h:.4g} m: the crack band needs "
                          f"h < 2 E G_F / ft^2 = {h_max:.4g} m (refine the mesh: bodies.*.spacing or solver.fem_refine)")
-    if mat.softening == "exponential":
-        return Softening(E, e0, np.inf, G_F / (ft * h) - 0.5 * e0, True, G_F, h)
-    return Softening(E, e0, 2.0 * G_F / (ft * h), 0.0, False, G_F, h)
+    return Softening(E, e0, band_delta(G_F, ft, E, h, mat.softening), mat.softening, G_F, h)
 
 
 def principal_max(s: np.ndarray) -> np.ndarray:
@@ -95,12 +113,17 @@ def principal_max(s: np.ndarray) -> np.ndarray:
     if s.shape[1] == 3:
         half = 0.5 * (s[:, 0] - s[:, 1])
         return 0.5 * (s[:, 0] + s[:, 1]) + np.sqrt(half * half + s[:, 2] * s[:, 2])
+    return np.linalg.eigvalsh(_tensor(s))[:, -1]
+
+
+def _tensor(s: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) tensors of (n, 6) 3D Voigt values (xx, yy, zz, xy, yz, xz)."""
     T = np.empty((len(s), 3, 3))
     T[:, 0, 0], T[:, 1, 1], T[:, 2, 2] = s[:, 0], s[:, 1], s[:, 2]
     T[:, 0, 1] = T[:, 1, 0] = s[:, 3]
     T[:, 1, 2] = T[:, 2, 1] = s[:, 4]
     T[:, 0, 2] = T[:, 2, 0] = s[:, 5]
-    return np.linalg.eigvalsh(T)[:, -1]
+    return T
 
 
 def principal_min(s: np.ndarray) -> np.ndarray:
@@ -115,20 +138,62 @@ def _damage(kappa: np.ndarray, law: Softening, pairs: np.ndarray, law_pair: Soft
     return d
 
 
+def band_lines(qp0: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per mesh axis a: (n_lines, n_per_line) indices of one element's quadrature points `qp0` (n_qp, dim)
+    grouped into lines parallel to a (equal other coordinates; every element is a translate)."""
+    span = np.ptp(qp0, axis=0).max() or 1.0
+    out = []
+    for a in range(qp0.shape[1]):
+        other = np.round(np.delete(qp0, a, axis=1) / span * 1e6).astype(np.int64)
+        _, line = np.unique(other, axis=0, return_inverse=True)
+        out.append(np.stack([np.flatnonzero(line.ravel() == k) for k in range(line.max() + 1)]))
+    return tuple(out)
+
+
+def _normal_axis(s: np.ndarray) -> np.ndarray:
+    """Mesh axis nearest to the largest principal direction of (n, 3) plane or (n, 6) 3D Voigt stresses."""
+    if s.shape[1] == 3:
+        theta = 0.5 * np.arctan2(2.0 * s[:, 2], s[:, 0] - s[:, 1])
+        return (np.abs(np.sin(theta)) > np.abs(np.cos(theta))).astype(int)
+    return np.argmax(np.abs(np.linalg.eigh(_tensor(s))[1][:, :, -1]), axis=1)
+
+
+def _paired(a: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Sums over the elements' first axis shared by each pair (both get the pair's sum)."""
+    if len(pairs):
+        a[pairs.ravel()] = np.repeat(a[pairs].sum(axis=1), 2, axis=0)
+    return a
+
+
+def band_strain(sbar: np.ndarray, wq: np.ndarray, lines: tuple[np.ndarray, ...], pairs: np.ndarray,
+                E: float) -> np.ndarray:
+    """Equivalent strain e per element (n_el,) from the effective stresses (n_el * n_qp, ncomp) and the
+    weights wq (n_el, n_qp): the band average described in the module docstring."""
+    n_el, n_qp = wq.shape
+    s = sbar.reshape(n_el, n_qp, -1)
+    mean = _paired(np.einsum("eq,eqc->ec", wq, s), pairs) / _paired(wq.sum(axis=1), pairs)[:, None]
+    axis = _normal_axis(mean)
+    e = np.zeros(n_el)
+    for a, L in enumerate(lines):
+        sums = _paired(np.einsum("elp,elpc->elc", wq[:, L], s[:, L]), pairs)
+        line_mean = sums / _paired(wq[:, L].sum(axis=2), pairs)[:, :, None]
+        peak = principal_max(line_mean.reshape(-1, s.shape[2])).reshape(n_el, -1).max(axis=1)
+        e = np.where(axis == a, peak, e)
+    return np.maximum(e, 0.0) / E
+
+
 def update(eps: np.ndarray, eps_prev: np.ndarray, D: np.ndarray, w: np.ndarray, kappa: np.ndarray,
-           law: Softening, pairs: np.ndarray = np.zeros((0, 2), int), law_pair: Softening | None = None
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+           law: Softening, lines: tuple[np.ndarray, ...], pairs: np.ndarray = np.zeros((0, 2), int),
+           law_pair: Softening | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """(sigma, new kappa, damage per element, dissipation [J]) for the strains (n_el * n_qp, ncomp) of
-    the group's elements (element-major) at this step and the last, their weights w and kappa (n_el,).
-    `pairs` (group-local element indices) are two-element bands: one kappa (the larger), `law_pair` (2 h)."""
+    the group's elements (element-major) at this step and the last, their weights w and kappa (n_el,);
+    `lines` from `band_lines`. `pairs` (group-local element indices) are two-element bands: one kappa
+    (their lines averaged over both), `law_pair` (2 h)."""
     n_el = len(kappa)
     sbar = eps @ D
     wq = w.reshape(n_el, -1)
     d_old = _damage(kappa, law, pairs, law_pair)
-    e = np.maximum(principal_max(sbar).reshape(n_el, -1).max(axis=1), 0.0) / law.E
-    if len(pairs):
-        e[pairs.ravel()] = np.repeat(e[pairs].max(axis=1), 2)
-    kappa = np.maximum(kappa, e)
+    kappa = np.maximum(kappa, band_strain(sbar, wq, lines, pairs, law.E))
     d = _damage(kappa, law, pairs, law_pair)
     Y = 0.5 * np.einsum("qc,qc->q", sbar, eps_prev)
     diss = float(((wq * Y.reshape(n_el, -1)).sum(axis=1) * (d - d_old)).sum())

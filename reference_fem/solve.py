@@ -50,6 +50,7 @@ class Group:
     n_el: int = 0                              # damage: elements of the group
     pairs: np.ndarray = None                   # damage: two-element bands on a notch's line (group-local)
     law_pair: damage.Softening | None = None   # damage: their law (band width 2 h)
+    lines: tuple = ()                          # damage: lines of quadrature points per axis (damage.band_lines)
 
 
 @dataclass
@@ -101,6 +102,7 @@ def _groups(scene: Scene, fm: FemMesh) -> list[Group]:
             pairs = local[tips]
             g.pairs = pairs[(pairs >= 0).all(axis=1)]
             g.law_pair = damage.softening(g.material, 2.0 * fm.h) if len(g.pairs) else None
+            g.lines = damage.band_lines(fm.qp[:fm.n_qp])
     if len(groups) == 1:
         groups[0].qps = slice(None)
     return groups
@@ -172,7 +174,7 @@ def stress_update(model: Model, eps: np.ndarray, sigma: np.ndarray, st: PlasticS
         mat = g.material
         if g.kind == "damage":
             sigma[g.qps], st.kappa[k], d, dd = damage.update(eps[g.qps], st.eps_prev[g.qps], g.D, model.w[g.qps],
-                                                             st.kappa[k], g.law, g.pairs, g.law_pair)
+                                                             st.kappa[k], g.law, g.lines, g.pairs, g.law_pair)
             st.damage[g.qps] = np.repeat(d, model.fm.n_qp)
             st.eps_prev[g.qps] = eps[g.qps]
             diss += dd
@@ -334,7 +336,7 @@ def _choices(scene: Scene, model: Model) -> dict:
     for g in model.groups:
         c: dict[str, Any] = {"law": g.kind}
         if g.law is not None:
-            c |= {"softening": "exponential" if g.law.exponential else "linear", "crack_band_m": g.law.h,
+            c |= {"softening": g.law.law, "crack_band_m": g.law.h,
                   "fracture_energy_J_m2": g.law.G_F, "regularised": damage.fracture_energy(g.material)[1],
                   "notch_line_band_pairs": int(len(g.pairs))}
         out[f"material:{g.material.name}"] = c

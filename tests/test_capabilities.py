@@ -24,7 +24,7 @@ import pytest
 from particle.core import solvers
 from particle.core.capabilities import CONDITIONAL, HONOURED, KEYS, NOT_APPLICABLE, REFUSED, asked
 from particle.core.run import simulate
-from particle.core.scene import SceneError, parse_scene
+from particle.core.scene import SOFTENING, SceneError, parse_scene
 
 T_END = 2e-5
 STEEL = {"model": "elastoplastic", "E": 2e11, "nu": 0.3, "density": 7850.0, "yield_stress": 2e7}
@@ -109,7 +109,9 @@ VARIATIONS = {
     "materials.concrete.residual_cohesion": (concrete(), concrete(residual_cohesion=1e4)),
     "materials.concrete.cohesion_fades": (concrete(), concrete(cohesion_fades=False)),
     "materials.concrete.crack_band_length": (concrete(), concrete(crack_band_length=0.05)),
-    "materials.concrete.softening": (BY_ENERGY, chain(BY_ENERGY, setter("materials.m.softening", "exponential"))),
+    **{f"materials.concrete.softening={k}": (chain(BY_ENERGY, setter("materials.m.softening",         # against
+                                                                     "exponential" if k == "linear" else "linear")),
+                                             chain(BY_ENERGY, setter("materials.m.softening", k))) for k in SOFTENING},
     "supports.kind=fixed": (setter("supports.s", {"kind": "roller", "fix": "y", "select": {"edge": "left"}}),
                             setter("supports.s.kind", "fixed")),
     "supports.kind=pinned": (setter("supports.s", {"kind": "roller", "fix": "y", "select": {"edge": "left"}}), None),

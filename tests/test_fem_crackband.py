@@ -41,6 +41,8 @@ def bar(D: float, softening: str = "linear", element: str = "quad1", v: float = 
 @pytest.mark.parametrize("softening, element, v, opening, sizes", [
     ("linear", "quad1", 0.02, 2.6 * GF / FT, (0.02, 0.01, 0.005)),   # full opening 2 G_F / (0.8 ft) = 2.5 G_F / ft
     ("exponential", "quad1", 0.05, 13.0 * GF / FT, (0.02, 0.01, 0.005)),  # stress left: exp(-13 * 0.8) = 3e-5 ft
+    ("bilinear", "quad1", 0.02, 7.0 * GF / FT, (0.02, 0.01, 0.005)),    # closes at 5 G_F / (0.8 ft) = 6.25 G_F / ft
+    ("cornelissen", "quad1", 0.02, 7.0 * GF / FT, (0.02, 0.01, 0.005)),  # closes at 5.14 G_F / (0.8 ft) = 6.4 G_F / ft
 ])
 def test_dissipation_is_fracture_energy_times_crack_area_at_three_mesh_sizes(softening, element, v, opening, sizes):
     ratios = []
@@ -58,13 +60,14 @@ def test_dissipation_is_fracture_energy_times_crack_area_at_three_mesh_sizes(sof
 
 
 @pytest.mark.validation
-def test_quadratic_elements_dissipate_a_little_less():
-    # Q2: the strain is not uniform inside the element once the band softens (it is quadratic in u), and the
-    # element's one damage value follows its most stressed point: the others dissipate less (Y ~ eps^2).
-    # Measured 0.976 G_F A at h = 20 mm; the bound says what the law guarantees: never more than G_F A
+def test_quadratic_elements_dissipate_the_fracture_energy():
+    # Q2: the strain is not uniform inside the element once the band softens (it is quadratic in u); the
+    # damage follows the band-averaged strain (lines of points across the band), so the band opens by
+    # kappa h as its law assumes. Measured 1.0004 G_F A at h = 20 mm (0.976 when the most stressed point
+    # drove the element); the excess is Y's variation over the points (sum w Y >= the mean's Y)
     t, c, _, s = simulate(parse_scene(bar(0.02, "linear", "quad2", 0.02, 2.6 * GF / FT)), progress=False)
     assert s["energy"]["max_rel_error"] < 1e-2
-    assert 0.95 < s["energy"]["dissipated"] / (GF * W * B) <= 1.0 + 1e-6
+    assert s["energy"]["dissipated"] / (GF * W * B) == pytest.approx(1.0, abs=2e-3)
 
 
 @pytest.mark.validation
@@ -72,22 +75,23 @@ def test_quadratic_elements_dissipate_a_little_less():
 def test_one_point_law_integrates_to_the_band_energy():
     # uniaxial stress path to twice the failure strain, small steps: the integral of Y dd is g = G_F / h
     D = elastic_matrix(E, 0.2, 2)
-    for softening, end in (("linear", 2.0), ("exponential", 60.0)):
+    curves = {"linear": lambda x: np.maximum(1.0 - x, 0.0), "exponential": lambda x: np.exp(-x),   # the sources
+              "bilinear": lambda x: np.where(x <= 1, 1 - 0.8 * x, np.maximum(0.25 - 0.05 * x, 0.0)),
+              "cornelissen": lambda x: np.where(x < 1, (1 + (3 * x) ** 3) * np.exp(-6.93 * x)
+                                                - 28 * x * np.exp(-6.93), 0.0)}
+    for softening, end in (("linear", 2.0), ("exponential", 60.0), ("bilinear", 6.0), ("cornelissen", 1.5)):
         mat = Material("c", "concrete", E, 0.2, 2400.0, {"tensile_strength": FT, "fracture_energy": GF}, softening)
         law = damage.softening(mat, 0.01)
         kappa, total, prev = np.zeros(1), 0.0, np.zeros((1, 3))
-        path = np.linspace(0.0, end * (law.ef if softening == "linear" else law.es), 4001)[1:]
+        path = np.linspace(0.0, law.e0 + end * law.delta, 4001)[1:]
         got = []
         for e in path:
             eps = np.array([[-0.2 * e, e, 0.0]])
-            sig, kappa, d, dd = damage.update(eps, prev, D, np.ones(1), kappa, law)
+            sig, kappa, d, dd = damage.update(eps, prev, D, np.ones(1), kappa, law, damage.band_lines(np.zeros((1, 2))))
             total, prev = total + dd, eps
             got.append(sig[0, 1])
         # the stress follows the uniaxial softening curve
-        if softening == "linear":
-            soft = FT * np.maximum(law.ef - path, 0.0) / (law.ef - law.e0)
-        else:
-            soft = FT * np.exp(-(path - law.e0) / law.es)
+        soft = FT * curves[softening](np.maximum(path - law.e0, 0.0) / law.delta)
         np.testing.assert_allclose(got, np.where(path <= law.e0, E * path, soft), rtol=1e-9, atol=1e-9 * FT)
         # O(1/steps) from the step-wise Y: 4000 steps, 1e-3
         assert total == pytest.approx(GF / 0.01, rel=1e-3)
@@ -126,3 +130,18 @@ def test_crack_band_length_reading_regularises_the_softening_modulus_law():
         law = damage.softening(mat, h)
         assert 0.5 * FT * law.ef * h == pytest.approx(G, rel=1e-12)
     assert damage.softening(mat, 0.01).ef == pytest.approx(FT / E + FT / 1e9, rel=1e-12)   # h = L_b: the law itself
+
+
+@pytest.mark.verification
+def test_band_strain_averages_across_the_band_and_takes_the_most_stressed_line():
+    # one element, 3 x 3 Gauss points: sbar_n = 1 + 0.3 a + 0.2 b (a across the band, b along the crack): the
+    # mean across the band (weights 5/9, 8/9, 5/9) removes the a term, the most stressed line is b = sqrt(3/5)
+    g, gw = np.polynomial.legendre.leggauss(3)
+    x, y = (c.ravel() for c in np.meshgrid(g, g, indexing="ij"))
+    qp0, w = np.column_stack([x, y]), np.outer(gw, gw).ravel()
+    lines = damage.band_lines(qp0)
+    for normal, (a, b) in ((0, (x, y)), (1, (y, x))):
+        s = np.zeros((9, 3))
+        s[:, normal] = 1.0 + 0.3 * a + 0.2 * b
+        e = damage.band_strain(s, w[None, :], lines, np.zeros((0, 2), int), 1.0)
+        assert e[0] == pytest.approx(1.0 + 0.2 * np.sqrt(0.6), rel=1e-12)

@@ -9,7 +9,7 @@ from scipy.integrate import quad
 
 from particle.core.ramp import ramp, ramp_integral, ramp_rate
 from particle.core.run import simulate
-from particle.core.scene import Probe, parse_scene
+from particle.core.scene import SOFTENING, Probe, parse_scene
 from particle.core.scene.schema import SceneError
 from particle.pm.bonds import build_bonds
 from particle.pm.lattice import build_particles
@@ -218,7 +218,7 @@ def _tension(D: float, softening: str, opening: float, **extra) -> dict:
 
 @functools.lru_cache(maxsize=None)
 def _dissipated(D: float, softening: str) -> tuple[float, float]:
-    opening = {"linear": 3.0 * GF / (0.9 * FT), "exponential": 12 * GF / (0.9 * FT)}[softening]
+    opening = {"linear": 3.0, "exponential": 12.0, "bilinear": 6.0, "cornelissen": 6.0}[softening] * GF / (0.9 * FT)
     res = simulate(parse_scene(_tension(D, softening, opening)), progress=False)
     assert res.summary["status"] == "complete", res.summary["reason"]
     d = res.columns["dissipated"]
@@ -227,10 +227,11 @@ def _dissipated(D: float, softening: str) -> tuple[float, float]:
 
 @pytest.mark.validation
 @pytest.mark.slow
-@pytest.mark.parametrize("softening", ["linear", "exponential"])
+@pytest.mark.parametrize("softening", ["linear", "exponential", "bilinear", "cornelissen"])
 def test_dissipation_is_the_fracture_energy_times_the_crack_area_at_three_resolutions(softening):
     # closed form: a crack through the 50 mm x 10 mm section dissipates G_F x area = 50 mJ, whatever D;
-    # the exponential tail left at 12 G_F / ft of opening is exp(-12) (negligible); the paper's reading
+    # the exponential tail left at 12 G_F / ft of opening is exp(-12) (negligible); the bilinear (fib MC2010)
+    # and Cornelissen laws close at 5 and 5.14 G_F / ft (run to 6 G_F / ft of the weak row); the paper's reading
     # (fixed softening modulus) instead grows in proportion to D (test_tension.py)
     area = 0.05 * 0.01
     for D in (0.0125, 0.00625, 0.003125):
@@ -266,7 +267,16 @@ def test_crack_band_softening_slope_follows_from_the_fracture_energy():
         assert m.bonds.band_width == pytest.approx(D, rel=1e-12)
         assert np.allclose(m.groups[0].par[:, 4], expect, rtol=1e-12)
         assert m.groups[0].law.name == "concrete"                 # one law, the softening shape in its row
-        assert np.all(m.groups[0].par[:, 9] == float(softening == "exponential"))
+        assert np.all(m.groups[0].par[:, 9] == float(SOFTENING.index(softening)))
+    # the sources' curves integrated here (x = w / w_1, resp. w / w_c): PHI = int phi dx, 1/Es = delta / ft
+    chr86 = quad(lambda x: (1 + (3 * x) ** 3) * math.exp(-6.93 * x) - 28 * x * math.exp(-6.93), 0, 1)[0]
+    fib = quad(lambda x: 1 - 0.8 * x if x <= 1 else 0.25 - 0.05 * x, 0, 5, points=[1])[0]
+    for softening, phi in (("bilinear", fib), ("cornelissen", chr86)):
+        sc = _tension(D, softening, 1e-4)
+        del sc["weaken"]
+        m = build_model(parse_scene(sc))
+        assert np.allclose(m.groups[0].par[:, 4], 1.0 / ((GF / D - 0.5 * FT ** 2 / E) / (FT ** 2 * phi)), rtol=1e-6)
+        assert np.all(m.groups[0].par[:, 9] == float(SOFTENING.index(softening)))
     m4 = build_model(parse_scene(_tension(D, "linear", 1e-4, beta=4.0)))
     # beta = 4 (paper weights): h = c_int sum_offsets w |dx| r / (2 D), c_int = 4 / n0
     assert m4.bonds.band_width > D and math.isfinite(m4.bonds.band_width)

@@ -10,7 +10,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from particle.core.scene import parse_scene
+from particle.core.scene import SceneError, parse_scene
 from particle.pm.model import build_model as pm_model
 from reference_fem import operators
 from reference_fem.solve import build_model as fem_model
@@ -120,3 +120,15 @@ def test_the_check_fails_on_supports_that_hold_two_particles_either_side(method)
     one_sign, _, ratio = _check(x, R, held, float(x[np.argmin(np.hypot(*(x - [L / 2, H]).T)), 0]))
     print(f"{method}, two per support: one sign {one_sign}, M / (P S / 4) = {ratio:.4f}")
     assert not one_sign and ratio < 0.99
+
+
+@pytest.mark.verification
+def test_the_fem_refuses_a_fixed_support_on_one_node_position_by_name():
+    # a node has no rotation: `fixed` on one node position would be a pin; on an edge of several it holds
+    scene = _scene(0.0125, "fem", {"left": {"kind": "fixed", "select": {"edge": "bottom", "span": [A, A]}},
+                                   "right": {"kind": "roller", "fix": "y", "select": {"edge": "bottom",
+                                                                                      "span": [L - A, L - A]}}})
+    with pytest.raises(SceneError, match=r"supports\.left\.kind.*one FEM node position"):
+        fem_model(scene)
+    scene = _scene(0.0125, "fem", {"left": {"kind": "fixed", "select": {"edge": "left"}}})
+    assert len(fem_model(scene).supports["left"][0]) > 1

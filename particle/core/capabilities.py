@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Callable, Mapping
 
-from .scene import MATERIAL_MODELS, MATERIAL_TABLES, PROBE_KINDS, SUPPORT_KINDS, Output, Scene, Solver
+from .scene import MATERIAL_MODELS, MATERIAL_TABLES, PROBE_KINDS, SOFTENING, SUPPORT_KINDS, Output, Scene, Solver
 from .scene.schema import SceneError
 
 HONOURED, REFUSED, CONDITIONAL, NOT_APPLICABLE = "honoured", "refused", "conditional", "not applicable"
@@ -29,7 +29,8 @@ OUTPUT_FIELDS = tuple(f.name for f in fields(Output))
 
 KEYS: tuple[str, ...] = (
     *(f"materials.model={m}" for m in MODELS),
-    *(f"materials.{m}.{p}" for m, ps in MATERIAL_MODELS.items() for p in ps), "materials.concrete.softening",
+    *(f"materials.{m}.{p}" for m, ps in MATERIAL_MODELS.items() for p in ps),
+    *(f"materials.concrete.softening={k}" for k in SOFTENING),
     *(f"materials.{m}.{p}" for m, ps in MATERIAL_TABLES.items() for p in ps),
     *(f"supports.kind={k}" for k in SUPPORT_KINDS), "supports.velocity", "supports.velocity_ramp",
     "loads", "initial_velocity",
@@ -54,7 +55,7 @@ def asked(scene: Scene, threads: int = 1, resume: bool = False) -> list[tuple[st
             if key in raw.get(name, {}):
                 out.append((f"materials.{m.model}.{key}", f"{p}.{key}", raw[name][key]))
         if m.model == "concrete" and "softening" in raw.get(name, {}):
-            out.append(("materials.concrete.softening", f"{p}.softening", m.softening))
+            out.append((f"materials.concrete.softening={m.softening}", f"{p}.softening", m.softening))
     for name, s in scene.supports.items():
         out.append((f"supports.kind={s.kind}", f"supports.{name}.kind", s.kind))
         if any(s.velocity):

@@ -11,6 +11,7 @@ import numpy as np
 from particle.core.crossing import bonds_cut_by_line
 from particle.core.ramp import ramp_rate
 from particle.core.scene import History, Scene, SceneError
+from particle.core.softening import band_delta
 from . import grid_kernel, kernels, perturb
 from .bonds import Bonds, build_bonds
 from .grid import Grid, GridGroup, structure
@@ -366,8 +367,9 @@ def _crack_band(mats, mi, mj, r0, par, col, band: float) -> None:
     unit area, 1/2 ft^2 (1/E + 1/Es) r0, equals that of a band of width h: 1/Es_b = (h/r0)(1/E + 1/Es) - 1/E.
     fracture_energy G_F: every spring's energy density under the envelope is g = G_F / h_b, with h_b
     the lattice's band width (`Bonds.band_width`, h_b = D at beta = 1), so that a straight crack that
-    breaks the springs crossing it dissipates G_F per unit area; linear: g = ft^2/2 (1/E + 1/Es), so
-    1/Es = 2 g/ft^2 - 1/E; exponential (initial slope Es): g = ft^2/(2E) + ft^2/Es, 1/Es = g/ft^2 - 1/(2E).
+    breaks the springs crossing it dissipates G_F per unit area; g = ft^2/(2E) + ft^2/Es PHI (the law's
+    area, `particle.core.softening`), so 1/Es = delta/ft (`band_delta`): linear (PHI = 1/2)
+    1/Es = 2 g/ft^2 - 1/E, exponential 1/Es = g/ft^2 - 1/(2E).
     1/Es <= 0 is a snap-back of the spring (G_F <= ft^2 h_b / (2E)) and is refused."""
     for k, m in enumerate(mats):
         if m.model != "concrete":
@@ -376,9 +378,8 @@ def _crack_band(mats, mi, mj, r0, par, col, band: float) -> None:
         E, gf, h = m.E, m.params["fracture_energy"], m.params["crack_band_length"]
         if gf > 0.0:
             ft = par[sel, 2]
-            g = gf / band
-            inv = np.where(ft > 0, (g if m.softening == "exponential" else 2 * g) / np.maximum(ft, 1e-300) ** 2
-                           - (0.5 if m.softening == "exponential" else 1.0) / E, 1.0 / E)
+            inv = np.where(ft > 0, band_delta(gf, np.maximum(ft, 1e-300), E, band, m.softening)
+                           / np.maximum(ft, 1e-300), 1.0 / E)
             if np.any(inv <= 0):
                 ft_max = float(ft.max())
                 raise SceneError(f"materials.{m.name}.fracture_energy", gf,

@@ -17,7 +17,7 @@ KINEMATICS = ("small", "corotational")
 SUPPORT_KINDS = {"fixed": ("x", "y", "rot"), "pinned": ("x", "y"), "roller": None}
 PROBE_KINDS = ("displacement", "velocity", "rotation", "bond_stress", "bond_strain",
                "particle_stress", "section_force", "energy", "opening", "reaction")
-SOFTENING = ("linear", "exponential")
+SOFTENING = ("linear", "exponential", "bilinear", "cornelissen")   # curves: particle.core.softening
 ENERGY_TERMS = ("kinetic", "strain", "dissipated", "external", "error")
 EDGES = ("top", "bottom", "left", "right")
 BETA_RANGE = (1.0, 25.0)        # the studies reach 25 (fixed Ar = 25 mm at D = 5 mm)
@@ -46,7 +46,7 @@ COMPOSITE_KEYS = ("model", "concrete", "steel", "bar_area", "E", "nu", "density"
 @dataclass(frozen=True)
 class Material:
     """Isotropic material (SI): E [Pa], nu [-], density [kg/m3]; model-specific `params` [Pa, deg, J/m2];
-    `softening` is the shape of the concrete tension-softening curve ("linear" | "exponential")."""
+    `softening` is the shape of the concrete tension-softening curve (one of SOFTENING)."""
     name: str
     model: str
     E: float
