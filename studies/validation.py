@@ -16,7 +16,8 @@ bilinear, Cornelissen et al. 1986; the paper's E, f_t, G_F, never fitted to the 
   empty until then);
 - validation: the converged model (the finest run of each solver) against the measurement (the metric).
 Extra PM variants of the shipped law: the paper's printed softening modulus, beta = 4, the DEM, a fixed
-influence radius Ar = 12.5 mm, and half the loading rate at D = 6.25 mm. quick: every variant at its
+influence radius Ar = 12.5 mm, and half the loading rate at D = 3.125 mm (at 6.25 mm the load rings by
++/- 85 N about the peak; every run is recorded every 10 steps). quick: every variant at its
 coarsest size only (the split then has no discretisation error). Supports and load act on one
 particle / node each (particle.pm.selection, reference_fem.boundary). Quick: the FEM with the shipped
 law only.
@@ -74,7 +75,7 @@ def _overrides(variant: str, D: float, law: str, rate: float = RATE) -> tuple[st
     solver = variant.rsplit(" ", 1)[0] if variant not in EXTRAS else "PM"
     extra = (f"solver.beta={(FIXED_AR / D) ** 2:.6g}",) if variant == "PM fixed Ar" else ()
     loading = () if rate == RATE else (f"supports.load.velocity=[0.0, {-rate}]", f"solver.t_end={T_END * RATE / rate}")
-    return (f"bodies.beam.spacing={D}", "output.history_every=50", f'materials.concrete.softening="{law}"',
+    return (f"bodies.beam.spacing={D}", "output.history_every=10", f'materials.concrete.softening="{law}"',
             *loading, *(SOLVERS[solver][0] if variant not in EXTRAS else EXTRAS[variant]), *extra)
 
 
@@ -88,7 +89,7 @@ def variants(quick: bool) -> list[tuple[str, str, tuple[float, ...]]]:
     sizes only, and the FEM with the shipped law only."""
     out = [(f"{solver} {law}", law, sizes) for law in SOFTENING for solver, (_, sizes) in SOLVERS.items()
            if not (quick and solver != "PM" and law != SHIPPED_LAW)]
-    out += [(v, SHIPPED_LAW, EXTRA_SPACINGS) for v in EXTRAS]
+    out += [(v, "linear" if v == "PM as printed" else SHIPPED_LAW, EXTRA_SPACINGS) for v in EXTRAS]
     return [(v, law, sizes[:1] if quick else sizes) for v, law, sizes in out]
 
 
@@ -97,7 +98,7 @@ def cases(quick: bool) -> list[Case]:
     measured()
     out = [Case(_label(v, D), SCENE, _overrides(v, D, law), {"variant": v, "law": law, "D": D, "rate": RATE},
                 optional=v.startswith("FEM")) for v, law, sizes in variants(quick) for D in sizes]
-    half, D = RATE / 2, EXTRA_SPACINGS[1]
+    half, D = RATE / 2, EXTRA_SPACINGS[2]
     v = f"PM {SHIPPED_LAW}"
     out.append(Case(_label(v, D, half), SCENE, _overrides(v, D, SHIPPED_LAW, half),
                     {"variant": v, "law": SHIPPED_LAW, "D": D, "rate": half}))
@@ -196,8 +197,10 @@ def report(results: Results, out: Path, quick: bool) -> None:
                "(discretisation) and the distance to the measured band (model form): " + " | ".join(law_lines)
                + f". The shipped law is {SHIPPED_LAW} (the scene's header gives the reason, fixed before "
                "this comparison). The cohesive-crack reference (verification column) is not yet in the "
-               "repository: its column is empty." + (" Quick sweep: coarsest sizes only, so no discretisation "
-                                                       "error is available." if quick else ""))
+               "repository: its column is empty." + (" Quick sweep: coarsest sizes only, which are not converged "
+                                                       "(two particle rows in the PM's ligament at D = 12.5 mm, where "
+                                                       "every law peaks alike before it softens): no discretisation "
+                                                       "error and no verdict on the model." if quick else ""))
     notes = [metric,
              "Every run loads at 5 mm/s with a 1 ms ramp from rest (the shipped scene), no mass scaling; the "
              "column 'inertia ratio' is the largest kinetic energy / external work once the work exceeds 1 % of "
@@ -213,7 +216,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
 
 def error_split(df: pd.DataFrame) -> pd.DataFrame:
     """Per variant (solver and law) at the scene's rate: the finest run's peak, its discretisation error
-    (change from the next coarser run, relative to the finest), the cohesive reference of the same law
+    (change from the next coarser run, relative to the finest; and every run against the finest), the cohesive reference of the same law
     (verification; empty until `cohesive_reference` returns it) and the metric against the measurement."""
     base = df[df["rate [mm/s]"] == 1e3 * RATE]
     out = []
@@ -225,6 +228,8 @@ def error_split(df: pd.DataFrame) -> pd.DataFrame:
         out.append({"variant": variant, "law": fine["law"], "D [mm]": fine["D [mm]"], "peak [N]": fine["peak [N]"],
                     "discretisation error [%]": disc,
                     "peaks coarse to fine [N]": " / ".join(f"{p:.0f}" for p in g["peak [N]"][::-1]),
+                    "each against the finest [%]": " / ".join(f"{100 * (p - fine['peak [N]']) / fine['peak [N]']:+.1f}"
+                                                              for p in g["peak [N]"][::-1]),
                     "against cohesive reference [%]": (100 * (fine["peak [N]"] - ref["peak [N]"]) / ref["peak [N]"]
                                                        if ref else float("nan")),
                     "CMOD at peak [mm]": fine["CMOD at peak [mm]"], "peak in band": fine["peak in band"],

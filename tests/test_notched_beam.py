@@ -71,9 +71,11 @@ def test_the_criterion_accepts_the_measurement_and_rejects_a_wrong_model():
 @pytest.mark.verification
 @pytest.mark.slow
 def test_half_the_loading_rate_changes_the_peak_load_by_less_than_one_percent():
-    # D = 6.25 mm: 5 mm/s (the scene) against 2.5 mm/s over twice the time
-    full = _run("bodies.beam.spacing=0.00625")
-    half = _run("bodies.beam.spacing=0.00625", "supports.load.velocity=[0.0, -0.0025]", "solver.t_end=0.06")
+    # the shipped scene (D = 3.125 mm) at 5 mm/s against 2.5 mm/s over twice the time. Not at D = 6.25 mm:
+    # there the load rings by +/- 85 N about the peak as the four ligament rows break, so its sampled peak
+    # depends on the record interval (1240 N every 100 steps, 1310 N every step; 1295 N at 2.5 mm/s)
+    full = _run()
+    half = _run("supports.load.velocity=[0.0, -0.0025]", "solver.t_end=0.06")
     p_full, p_half = (-full.columns["load"]).max(), (-half.columns["load"]).max()
     print(f"peak {p_full:.1f} N at 5 mm/s, {p_half:.1f} N at 2.5 mm/s")
     assert abs(p_full - p_half) < 0.01 * p_half
