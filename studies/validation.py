@@ -132,6 +132,7 @@ def metrics(cmod: np.ndarray, load: np.ndarray, env: pd.DataFrame | None = None)
     upto = c <= CMOD_MAX
     ok, err = verdict(float(load[k]), env)
     return {"peak [N]": float(load[k]), "CMOD at peak [mm]": 1e3 * float(cmod[k]), "peak in band": ok,
+            "peak at the run's end": bool(c[k] >= 0.95 * c[-1]),
             "model-form error [%]": 100 * err,
             "load at 0.05 mm [N]": float(np.interp(0.05e-3, c[keep], load[keep])),
             "load at 0.1 mm [N]": float(np.interp(0.1e-3, c[keep], load[keep])),
@@ -195,6 +196,10 @@ def report(results: Results, out: Path, quick: bool) -> None:
             for n in part.index))
     finding = ("Peaks of the finest run of each solver, per law, with the change from the next coarser run "
                "(discretisation) and the distance to the measured band (model form): " + " | ".join(law_lines)
+               + ". Runs whose load is largest at the end of the record (it rises again after softening, as a locking "
+               "crack band does; that largest load is not a peak of the beam): "
+               + (", ".join(f"{r['variant']} at D = {fmt(r['D [mm]'])} mm" for _, r in df[df["peak at the run's end"]].iterrows())
+                  or "none")
                + f". The shipped law is {SHIPPED_LAW} (the scene's header gives the reason, fixed before "
                "this comparison). The cohesive-crack reference (verification column) is not yet in the "
                "repository: its column is empty." + (" Quick sweep: coarsest sizes only, which are not converged "
@@ -233,7 +238,8 @@ def error_split(df: pd.DataFrame) -> pd.DataFrame:
                     "against cohesive reference [%]": (100 * (fine["peak [N]"] - ref["peak [N]"]) / ref["peak [N]"]
                                                        if ref else float("nan")),
                     "CMOD at peak [mm]": fine["CMOD at peak [mm]"], "peak in band": fine["peak in band"],
-                    "model-form error [%]": fine["model-form error [%]"]})
+                    "model-form error [%]": fine["model-form error [%]"],
+                    "peak at the run's end": fine["peak at the run's end"]})
     return pd.DataFrame(out)
 
 
