@@ -8,8 +8,8 @@ span -> the one node position of that edge nearest to the point. A point acts as
 every node around it would clamp the rotation there. At a tie the position of smallest coordinates
 (x, then y) is taken: the point moves by at most half a node spacing (h / (2 order); 0 where a node
 lies on it). A `fixed` support holds displacements only (no node has a rotation): on one node
-position it would be a pin, and is refused by name (use pinned, or select several nodes). Edge loads are a uniform
-traction over the part of the edge inside `span`, as consistent nodal forces (Gauss rule on the
+position it would be a pin, and is refused by name (use pinned, or select several nodes). Edge loads
+are a uniform traction over the part of the edge inside `span`, as consistent nodal forces (Gauss rule on the
 overlap of each element facet with the span: exact for partial facets); point and box loads are
 split equally among the selected nodes.
 """
