@@ -29,9 +29,9 @@ F_T, G_F = 3.9e6, 143.2
 DEFINING = {
     "linear": [(0.0, 1.0), (1.0, 0.5), (2.0, 0.0)],
     "exponential": [(0.0, 1.0), (1.0, np.exp(-1.0)), (3.0, np.exp(-3.0))],
-    "fib_mc2010": [(0.0, 1.0), (1.0, 0.2), (5.0, 0.0)],
+    "bilinear": [(0.0, 1.0), (1.0, 0.2), (5.0, 0.0)],
     "petersson1981": [(0.0, 1.0), (0.8, 1.0 / 3.0), (3.6, 0.0)],
-    "chr1986": [(0.0, 1.0), (CHR_WC, 0.0)],
+    "cornelissen": [(0.0, 1.0), (CHR_WC, 0.0)],
 }
 CHR_ROUNDING = abs(CHR_WC * chr_unit_energy() - 1.0)      # 5.14 vs 1 / 0.19470 = 5.136
 
@@ -56,7 +56,7 @@ def test_each_law_integrates_to_the_fracture_energy(law):
     w = _grid(law)
     area = np.trapezoid(LAWS[law].stress(w, F_T, G_F)[0], w)
     tail = G_F * np.exp(-F_T * w[-1] / G_F) if law == "exponential" else 0.0
-    tol = 1.1 * CHR_ROUNDING if law == "chr1986" else 1e-6
+    tol = 1.1 * CHR_ROUNDING if law == "cornelissen" else 1e-6
     assert CHR_ROUNDING < 1e-3
     assert area + tail == pytest.approx(G_F, rel=tol)
 
@@ -125,7 +125,7 @@ def test_the_compliance_check_fails_on_a_wrong_model(mutation):
 
 @pytest.mark.verification
 @pytest.mark.parametrize("law", ["linear", *(pytest.param(k, marks=pytest.mark.slow)
-                                             for k in ("fib_mc2010", "petersson1981", "chr1986"))])
+                                             for k in ("bilinear", "petersson1981", "cornelissen"))])
 def test_work_to_full_separation_is_the_fracture_energy_of_the_ligament(law):
     """At CMOD = 25 w_c the load is gone and every face node of the ligament is separated except the one under
     the load (in contact; its Simpson weight h / 6 on quad2): the work of the load (trapezoid over the path)
@@ -166,16 +166,16 @@ def test_the_b4_peak_converges_under_refinement():
 @pytest.mark.verification
 def test_command_line_writes_the_curve_and_the_summary(tmp_path):
     out = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "reference_fem.cohesive", str(B4), "--law", "fib_mc2010",
+    done = subprocess.run([sys.executable, "-m", "reference_fem.cohesive", str(B4), "--law", "bilinear",
                            "--h", "0.005", "--steps", "100", "--out", str(out)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     curve = pd.read_csv(out / "load_cmod.csv")
     summary = json.loads((out / "summary.json").read_text())
     assert list(curve.columns[:3]) == ["cmod_m", "load_N", "load_point_displacement_m"]
     assert len(curve) == 101 and curve.load_N.max() == pytest.approx(summary["peak_load_N"])
-    assert summary["law"] == "fib_mc2010" and summary["h_m"] == 0.005
+    assert summary["law"] == "bilinear" and summary["h_m"] == 0.005
     assert set(summary["node_offsets_m"].values()) == {0.0}
-    direct = load_cmod(load_scene(B4), "fib_mc2010", 0.005, steps=100)
+    direct = load_cmod(load_scene(B4), "bilinear", 0.005, steps=100)
     assert direct.load_N.max() == pytest.approx(summary["peak_load_N"], rel=1e-9)
 
 

@@ -9,12 +9,12 @@ and gives the traction sigma(w) [Pa], its tangent dsigma/dw [Pa/m] and the work 
 - exponential (e.g. Bazant & Planas 1998, Fracture and Size Effect in Concrete and Other Quasibrittle
   Materials, CRC Press, ch. 7):
   sigma = f_t exp(-f_t w / G_F), w_c = inf.
-- fib_mc2010: bilinear law of fib Model Code 2010 (fib Bulletins 65/66, 2012, 5.1.5.2):
+- bilinear: the bilinear law of fib Model Code 2010 (fib Bulletins 65/66, 2012, 5.1.5.2):
   sigma = f_t (1 - 0.8 w / w_1) for w <= w_1, f_t (0.25 - 0.05 w / w_1) for w_1 < w <= w_c,
   w_1 = G_F / f_t, w_c = 5 G_F / f_t (the kink at 0.2 f_t).
 - petersson1981: bilinear law of Petersson (1981), Report TVBM-1006, Lund Institute of Technology:
   kink at (w_1, f_t / 3), w_1 = 0.8 G_F / f_t, w_c = 3.6 G_F / f_t.
-- chr1986: Cornelissen, Hordijk & Reinhardt (1986), Heron 31(2), 45-56:
+- cornelissen: Cornelissen, Hordijk & Reinhardt (1986), Heron 31(2), 45-56:
   sigma / f_t = (1 + (c1 x)^3) exp(-c2 x) - x (1 + c1^3) exp(-c2), x = w / w_c, c1 = 3, c2 = 6.93,
   w_c = 5.14 G_F / f_t (the paper's rounding of 1 / int_0^1 sigma / f_t dx = 5.136; W(w_c) = 1.0008 G_F).
 """
@@ -102,9 +102,9 @@ LAWS: dict[str, Law] = {
     "linear": Law(*_polyline((0.0, 2.0), (1.0, 0.0)), source="Hillerborg, Modeer & Petersson (1976)"),
     "exponential": Law(_exp_stress, _exp_work, lambda f_t, G_F: np.inf,
                        source="Bazant & Planas (1998)"),
-    "fib_mc2010": Law(*_polyline((0.0, 1.0, 5.0), (1.0, 0.2, 0.0)), source="fib Model Code 2010, 5.1.5.2"),
+    "bilinear": Law(*_polyline((0.0, 1.0, 5.0), (1.0, 0.2, 0.0)), source="fib Model Code 2010, 5.1.5.2"),
     "petersson1981": Law(*_polyline((0.0, 0.8, 3.6), (1.0, 1.0 / 3.0, 0.0)), source="Petersson (1981)"),
-    "chr1986": Law(_chr_stress, _chr_work, lambda f_t, G_F: CHR_WC * G_F / f_t,
+    "cornelissen": Law(_chr_stress, _chr_work, lambda f_t, G_F: CHR_WC * G_F / f_t,
                    source="Cornelissen, Hordijk & Reinhardt (1986)"),
 }
 
