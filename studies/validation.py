@@ -12,8 +12,7 @@ bilinear, Cornelissen et al. 1986; the paper's E, f_t, G_F, never fitted to the 
 - discretisation: each solver against its own finest run (PM D = 12.5 ... 1.5625 mm, FEM Q1 crack band
   h = 6.25 ... 1.5625 mm, FEM Q2 h = 12.5 ... 3.125 mm): |peak(D) - peak(finest)| / peak(finest);
 - verification: each solver's finest run against the cohesive-crack reference of the same law and
-  supports (`cohesive_reference`: the hook for reference_fem/cohesive/, built separately; its row stays
-  empty until then);
+  supports (`cohesive_reference`: reference_fem/cohesive, Hillerborg's fictitious crack, Q2, h = 2.5 mm);
 - validation: the converged model (the finest run of each solver) against the measurement (the metric).
 Extra PM variants of the shipped law: the paper's printed softening modulus, beta = 4, the DEM, a fixed
 influence radius Ar = 12.5 mm, and half the loading rate at D = 3.125 mm (at 6.25 mm the load rings by
@@ -24,12 +23,13 @@ law only.
 """
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from particle.core.scene import SOFTENING
+from particle.core.scene import SOFTENING, load_scene
 from .engine.cases import ROOT, Case, Results, Skipped, require_scene
 from .engine.report import fmt, save, write_readme, write_table
 
@@ -57,10 +57,16 @@ EXTRAS = {
 }
 
 
+COHESIVE_H = 0.0025        # m: the cohesive reference's element size (its peak moves < 0.6 % down to 0.625 mm)
+
+
+@functools.cache
 def cohesive_reference(law: str) -> dict | None:
-    """Hook for the cohesive-crack reference (reference_fem/cohesive/, another branch): its peak [N] and
-    CMOD at the peak [mm] for `law` on this scene, or None while it is not part of the repository."""
-    return None
+    """The cohesive-crack reference (`reference_fem.cohesive`, Q2, h = COHESIVE_H) of the shipped scene
+    with softening law `law`: its peak [N] and CMOD at the peak [mm]."""
+    from reference_fem.cohesive import run
+    _, summary = run(load_scene(require_scene(SCENE)), law, COHESIVE_H)
+    return {"peak [N]": summary["peak_load_N"], "CMOD at peak [mm]": 1e3 * summary["cmod_at_peak_m"]}
 
 
 def measured() -> pd.DataFrame:
@@ -201,8 +207,9 @@ def report(results: Results, out: Path, quick: bool) -> None:
                + (", ".join(f"{r['variant']} at D = {fmt(r['D [mm]'])} mm" for _, r in df[df["peak at the run's end"]].iterrows())
                   or "none")
                + f". The shipped law is {SHIPPED_LAW} (the scene's header gives the reason, fixed before "
-               "this comparison). The cohesive-crack reference (verification column) is not yet in the "
-               "repository: its column is empty." + (" Quick sweep: coarsest sizes only, which are not converged "
+               "this comparison). The verification column compares each solver's finest run with the cohesive-crack "
+               "reference of the same law and supports (reference_fem/cohesive, Q2, h = 2.5 mm; its own peak is the "
+               "column 'cohesive reference peak [N]')." + (" Quick sweep: coarsest sizes only, which are not converged "
                                                        "(two particle rows in the PM's ligament at D = 12.5 mm, where "
                                                        "every law peaks alike before it softens): no discretisation "
                                                        "error and no verdict on the model." if quick else ""))
@@ -222,7 +229,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
 def error_split(df: pd.DataFrame) -> pd.DataFrame:
     """Per variant (solver and law) at the scene's rate: the finest run's peak, its discretisation error
     (change from the next coarser run, relative to the finest; and every run against the finest), the cohesive reference of the same law
-    (verification; empty until `cohesive_reference` returns it) and the metric against the measurement."""
+    (verification) and the metric against the measurement."""
     base = df[df["rate [mm/s]"] == 1e3 * RATE]
     out = []
     for variant, g in base.groupby("variant", sort=False):
@@ -235,6 +242,7 @@ def error_split(df: pd.DataFrame) -> pd.DataFrame:
                     "peaks coarse to fine [N]": " / ".join(f"{p:.0f}" for p in g["peak [N]"][::-1]),
                     "each against the finest [%]": " / ".join(f"{100 * (p - fine['peak [N]']) / fine['peak [N]']:+.1f}"
                                                               for p in g["peak [N]"][::-1]),
+                    "cohesive reference peak [N]": ref["peak [N]"] if ref else float("nan"),
                     "against cohesive reference [%]": (100 * (fine["peak [N]"] - ref["peak [N]"]) / ref["peak [N]"]
                                                        if ref else float("nan")),
                     "CMOD at peak [mm]": fine["CMOD at peak [mm]"], "peak in band": fine["peak in band"],

@@ -36,7 +36,7 @@ def _damaged(entry: Path, meta: dict) -> str | None:
     except OSError as exc:
         return f"history.csv unreadable ({exc.strerror})"
     if "history_sha256" in meta:
-        rows = data.count(b"\n") - 2              # the units and header lines, then one line per row
+        rows = sum(1 for line in data.splitlines() if line and not line.startswith(b"#")) - 1   # less the header
         if rows != meta.get("history_rows"):
             return f"history.csv holds {rows} rows, case.json records {meta.get('history_rows')}"
         if hashlib.sha256(data).hexdigest() != meta["history_sha256"]:

@@ -90,11 +90,15 @@ ROWS: tuple[Row, ...] = (
         rf"\(hinge / D = (?P<a>{NUM}), (?P<b>{NUM})\)",
         "{a} D and {b} D from midspan at N = 600 and 2400: pinned to the lattice by the Mohr-Coulomb shear law"),
     Row("B4 (Grégoire et al. 2013): the PM reproduces a measured load-CMOD curve", "validation", "open",
-        rf"Accepted: (?P<acc>[^.]+)\. Shipped model \([^)]*\): peak (?P<pk>{NUM}) N \(grid uncertainty (?P<u>{NUM}) N"
-        rf"[^)]*\) against the band (?P<lo>{NUM}) to (?P<hi>{NUM}) N.*?work of fracture (?P<w>{NUM}) mJ \(measured "
-        rf"(?P<wlo>{NUM}) to (?P<whi>{NUM}) mJ\)",
-        "accepted: {acc}; shipped model peak {pk} +- {u} N (grid) against the measured {lo} to {hi} N, work of "
-        "fracture {w} mJ against {wlo} to {whi} mJ; not firm: the grid uncertainty exceeds the margin"),
+        r"The shipped law is (?P<law>\w+) .*?Quick sweep: coarsest sizes only, which are not converged",
+        "quick sweep only (coarsest sizes, not converged): no verdict on the model; shipped law {law} "
+        "(fib Model Code 2010); the converged runs are the full sweep's"),
+    Row("A rigid striker on T1's beam (ours): the PM against the beam's coupled modal series", "impact", "model form",
+        rf"peaks at (?P<f>{NUM}) MN in a first contact of (?P<d>{NUM}) ms and deflects (?P<u>{NUM}) mm: "
+        rf"(?P<a>{NUM}) %, (?P<b>{NUM}) % and (?P<c>{NUM}) % against the coupled series of the beam the lattice is, "
+        rf"(?P<x>{NUM}) %, (?P<y>{NUM}) % and (?P<z>{NUM}) % against the continuum",
+        "D = 20 mm: peak contact force {a} %, contact duration {b} %, deflection {c} % against the series of the "
+        "beam the lattice is; {x} %, {y} %, {z} % against the continuum Timoshenko beam (the lattice's G/2)"),
     Row("The FEM reference is converged (uncertainty < 0.1 %)", "fem_convergence", "reproduced",
         rf"load point \(top, midspan\): peak (?P<pk>{NUM}) mm \(p = {NUM}, GCI_fine = (?P<g>{NUM}) %\).*?"
         r"Numerical uncertainty < 0.1 % for every peak and period: (?P<yes>\w+)",
