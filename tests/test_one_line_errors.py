@@ -68,7 +68,7 @@ def test_a_huge_output_interval_records_the_first_and_last_steps(tmp_path, capsy
     assert main(["run", str(T1), "--out", str(out), *QUICK, "--set", "output.history_every=100000000000000000000",
                  "--set", "output.checkpoint_every=100000000000000000000"]) == 0
     history = (out / "history.csv").read_text().splitlines()
-    assert len(history) == 2 + 2                                # units, header, step 0 and the last step
+    assert len(history) == 1 + 2                                # header, step 0 and the last step
 
 
 @pytest.mark.parametrize("digits", [330, 5000])

@@ -25,7 +25,7 @@ from particle.core.cli import main
 
 LONG = os.environ.get("PARTICLE_FUZZ") == "long"
 EXAMPLES = int(os.environ.get("PARTICLE_FUZZ_EXAMPLES", 10_000 if LONG else 40))
-OWN = {"summary.json", "history.csv", "frames.pvd", "checkpoint.npz", ".particle-run.json", ".lock"}
+OWN = {"summary.json", "history.csv", "history.units.json", "frames.pvd", "checkpoint.npz", ".particle-run.json", ".lock"}
 
 SETS = (                            # --set overrides: valid, invalid, and the red team's
     "solver.t_end=4e-6", "solver.t_end=1" + "0" * 330, "solver.dt=1.0", "solver.dt=1e-7", "solver.safety=0.5",

@@ -87,11 +87,16 @@ def omega_max(model: Model, tol: float = 1e-8) -> float:
     reason = irregular(model)
     bound = bulk_bound(model)
     if not reason:
+        if not can_strain(model):
+            model.choices["stable_time_step"] = "none: no free dof that a spring resists"
+            return 0.0
         model.choices["stable_time_step"] = "closed form: bulk Bloch maximum of the regular lattice"
         return float(np.sqrt(bound))
-    lam = min(eigen_estimate(model, tol), bound)
-    if model.n_dofs <= GERSHGORIN_DOFS:
-        lam = min(lam, gershgorin_bound(model))
+    lam = eigen_estimate(model, tol)
+    if perturb.factor("moment_arm") == 0.5:   # both bounds are of springs with the moment arm r0/2
+        lam = min(lam, bound)
+        if model.n_dofs <= GERSHGORIN_DOFS:
+            lam = min(lam, gershgorin_bound(model))
     model.choices["stable_time_step"] = f"eigenvalue run capped by rigorous bounds: {reason}"
     return float(np.sqrt(max(lam, 0.0)))
 
@@ -108,6 +113,18 @@ def irregular(model: Model) -> str:
     if _spread(moduli[:, 0]) > UNIFORM or _spread(moduli[:, 1]) > UNIFORM:
         return "the spring moduli E, G vary (several materials or weaken lines)"
     return ""
+
+
+def can_strain(model: Model) -> bool:
+    """On a regular lattice (one E and G): whether a spring resists some free dof of a bonded particle,
+    i.e. a free translation with E > 0, or any free dof with G > 0 (shear couples u and theta)."""
+    E, G = (float(np.abs(np.concatenate([g.par[:, k] for g in model.groups])).max()) for k in (0, 1))
+    free = np.ones(model.n_dofs, bool)
+    free[model.fixed] = False
+    free = free.reshape(-1, 3)
+    bonded = np.zeros(len(free), bool)
+    bonded[model.bonds.i] = bonded[model.bonds.j] = True
+    return bool((E > 0.0 and free[bonded, :2].any()) or (G > 0.0 and free[bonded].any()))
 
 
 def _spread(x: np.ndarray) -> float:
