@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from particle.core.nearest import nearest
 from particle.core.ramp import ramp, ramp_integral
 from particle.core.scene import Body, History, Scene, SceneError, Selection
 from .mesh import FemMesh
@@ -55,7 +56,7 @@ def select_nodes(fm: FemMesh, sel: Selection, scene: Scene) -> np.ndarray:
         x0, y0, x1, y1 = _box(scene, sel.body)
         ok = (xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol) & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol)
     if sel.kind == "point":
-        pick = _nearest(xy, np.where(ok, np.hypot(*(xy - np.asarray(sel.point)).T), np.inf), tol)
+        pick = _nearest_position(xy, np.where(ok, np.hypot(*(xy - np.asarray(sel.point)).T), np.inf), tol)
     elif sel.kind == "box":
         x0, y0, x1, y1 = sel.box
         pick = ok & (xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol) & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol)
@@ -65,19 +66,18 @@ def select_nodes(fm: FemMesh, sel: Selection, scene: Scene) -> np.ndarray:
         if sel.span is not None:
             s = xy[:, 1 - axis]
             if sel.span[1] - sel.span[0] <= tol:
-                pick = _nearest(xy, np.where(pick, np.abs(s - sel.span[0]), np.inf), tol)
+                pick = _nearest_position(xy, np.where(pick, np.abs(s - sel.span[0]), np.inf), tol)
             else:
                 pick &= (s >= sel.span[0] - tol) & (s <= sel.span[1] + tol)
     return np.flatnonzero(pick)
 
 
-def _nearest(xy: np.ndarray, dist: np.ndarray, tol: float) -> np.ndarray:
+def _nearest_position(xy: np.ndarray, dist: np.ndarray, tol: float) -> np.ndarray:
     """Mask of the nodes at the one in-plane position of smallest `dist` (inf: not a candidate; none if
     all are); at a tie within tol the position of smallest (x, y)."""
-    tied = np.flatnonzero(dist <= dist.min() + tol) if np.isfinite(dist.min()) else np.zeros(0, int)
-    if tied.size == 0:
+    if not np.isfinite(dist.min()):
         return np.zeros(len(xy), bool)
-    at = xy[tied[np.lexsort(xy[tied].T[::-1])[0]]]
+    at = xy[nearest(dist, xy, tol)]
     return np.all(np.abs(xy - at) <= tol, axis=1)
 
 

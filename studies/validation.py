@@ -12,7 +12,8 @@ bilinear, Cornelissen et al. 1986; the paper's E, f_t, G_F, never fitted to the 
 - discretisation: each solver against its own finest run (PM D = 12.5 ... 1.5625 mm, FEM Q1 crack band
   h = 6.25 ... 1.5625 mm, FEM Q2 h = 12.5 ... 3.125 mm): |peak(D) - peak(finest)| / peak(finest);
 - verification: each solver's finest run against the cohesive-crack reference of the same law and
-  supports (`cohesive_reference`: reference_fem/cohesive, Hillerborg's fictitious crack, Q2, h = 2.5 mm);
+  supports (`cohesive_reference`: reference_fem/cohesive, Hillerborg's fictitious crack, Q2, h = 2.5 and
+  1.25 mm);
 - validation: the converged model (the finest run of each solver) against the measurement (the metric).
 Extra PM variants of the shipped law: the paper's printed softening modulus, beta = 4, the DEM, a fixed
 influence radius Ar = 12.5 mm, and half the loading rate at D = 3.125 mm (at 6.25 mm the load rings by
@@ -57,16 +58,20 @@ EXTRAS = {
 }
 
 
-COHESIVE_H = 0.0025        # m: the cohesive reference's element size (its peak moves < 0.6 % down to 0.625 mm)
+COHESIVE_H = (0.0025, 0.00125)        # m: the cohesive reference's two element sizes, coarse and fine
 
 
 @functools.cache
 def cohesive_reference(law: str) -> dict | None:
-    """The cohesive-crack reference (`reference_fem.cohesive`, Q2, h = COHESIVE_H) of the shipped scene
-    with softening law `law`: its peak [N] and CMOD at the peak [mm]."""
+    """The cohesive-crack reference (`reference_fem.cohesive`, Q2) of the shipped scene with softening law
+    `law` on the two sizes COHESIVE_H: the fine peak [N], its CMOD [mm] and the numerical uncertainty of
+    the peak [%], 3 x the spread of the two (`studies.engine.gci`'s rule where no asymptotic range is shown)."""
     from reference_fem.cohesive import run
-    _, summary = run(load_scene(require_scene(SCENE)), law, COHESIVE_H)
-    return {"peak [N]": summary["peak_load_N"], "CMOD at peak [mm]": 1e3 * summary["cmod_at_peak_m"]}
+    scene = load_scene(require_scene(SCENE))
+    coarse, fine = (run(scene, law, h)[1] for h in COHESIVE_H)
+    pk = fine["peak_load_N"]
+    return {"peak [N]": pk, "CMOD at peak [mm]": 1e3 * fine["cmod_at_peak_m"],
+            "uncertainty [%]": 300 * abs(pk - coarse["peak_load_N"]) / pk}
 
 
 def measured() -> pd.DataFrame:
@@ -200,7 +205,20 @@ def report(results: Results, out: Path, quick: bool) -> None:
             f"(discretisation {fmt(part.loc[n, 'discretisation error [%]'])} %, model-form "
             f"{fmt(part.loc[n, 'model-form error [%]'])} %, {'inside' if part.loc[n, 'peak in band'] else 'outside'})"
             for n in part.index))
-    finding = ("Peaks of the finest run of each solver, per law, with the change from the next coarser run "
+    refs = [(law, cohesive_reference(law)) for law in SOFTENING]
+    above = all(r["peak [N]"] > hi for _, r in refs)
+    model_form = ("The converged model form (the cohesive-crack reference, reference_fem/cohesive, Q2 at h = "
+                  f"{fmt(1e3 * COHESIVE_H[1])} mm; uncertainty 3 x the change from {fmt(1e3 * COHESIVE_H[0])} mm) "
+                  "peaks at " + ", ".join(f"{fmt(r['peak [N]'])} N +- {fmt(r['uncertainty [%]'])} % ({law})"
+                                          for law, r in refs)
+                  + f" against the measured {fmt(lo)} to {fmt(hi)} N: "
+                  + ("every sourced law with the paper's E, f_t and G_F peaks above the measurement, so the model "
+                     "does not reproduce B4 whatever the resolution. " if above else
+                     "not every sourced law peaks above the measurement. "))
+    quick_note = ("Quick sweep: coarsest sizes only, which are not converged (two particle rows in the PM's "
+                  "ligament at D = 12.5 mm, where every law peaks alike before it softens): no discretisation error "
+                  "and no verdict on the PM or the FEM. " if quick else "")
+    finding = (model_form + quick_note + "Peaks of the finest run of each solver, per law, with the change from the next coarser run "
                "(discretisation) and the distance to the measured band (model form): " + " | ".join(law_lines)
                + ". Runs whose load is largest at the end of the record (it rises again after softening, as a locking "
                "crack band does; that largest load is not a peak of the beam): "
@@ -208,11 +226,8 @@ def report(results: Results, out: Path, quick: bool) -> None:
                   or "none")
                + f". The shipped law is {SHIPPED_LAW} (the scene's header gives the reason, fixed before "
                "this comparison). The verification column compares each solver's finest run with the cohesive-crack "
-               "reference of the same law and supports (reference_fem/cohesive, Q2, h = 2.5 mm; its own peak is the "
-               "column 'cohesive reference peak [N]')." + (" Quick sweep: coarsest sizes only, which are not converged "
-                                                       "(two particle rows in the PM's ligament at D = 12.5 mm, where "
-                                                       "every law peaks alike before it softens): no discretisation "
-                                                       "error and no verdict on the model." if quick else ""))
+               "reference of the same law and supports (reference_fem/cohesive, Q2, h = 1.25 mm; its own peak is the "
+               "column 'cohesive reference peak [N]').")
     notes = [metric,
              "Every run loads at 5 mm/s with a 1 ms ramp from rest (the shipped scene), no mass scaling; the "
              "column 'inertia ratio' is the largest kinetic energy / external work once the work exceeds 1 % of "
@@ -243,6 +258,7 @@ def error_split(df: pd.DataFrame) -> pd.DataFrame:
                     "each against the finest [%]": " / ".join(f"{100 * (p - fine['peak [N]']) / fine['peak [N]']:+.1f}"
                                                               for p in g["peak [N]"][::-1]),
                     "cohesive reference peak [N]": ref["peak [N]"] if ref else float("nan"),
+                    "cohesive reference uncertainty [%]": ref["uncertainty [%]"] if ref else float("nan"),
                     "against cohesive reference [%]": (100 * (fine["peak [N]"] - ref["peak [N]"]) / ref["peak [N]"]
                                                        if ref else float("nan")),
                     "CMOD at peak [mm]": fine["CMOD at peak [mm]"], "peak in band": fine["peak in band"],
@@ -256,7 +272,7 @@ def _figure(curves: dict, env: pd.DataFrame, path: Path) -> None:
     names = list(dict.fromkeys(k[0] for k in curves))
     cols = 5
     rows = int(np.ceil(len(names) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False, sharex=True, sharey=True)
     for ax in axes.ravel()[len(names):]:
         ax.axis("off")
     for ax, name in zip(axes.ravel(), names):

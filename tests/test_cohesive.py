@@ -196,3 +196,33 @@ def test_bad_input_is_one_line_naming_the_field(tmp_path, capsys, args, field):
 def test_a_scene_law_the_reference_does_not_know_is_refused_by_name():
     with pytest.raises(SceneError, match="--law"):
         read_beam(load_scene(B4), "trilinear")
+
+
+@pytest.mark.parametrize("what", ["someone's data", "a particle run's summary", "a link", "a file", "empty name"])
+def test_the_command_refuses_an_output_it_did_not_write_before_computing(tmp_path, capsys, what):
+    """Nothing outside its own two files is overwritten: a foreign folder is refused, its files intact."""
+    out = tmp_path / "out"
+    out.mkdir()
+    if what == "someone's data":
+        (out / "notes.txt").write_text("mine")
+    elif what == "a particle run's summary":
+        (out / "summary.json").write_text('{"status": "complete"}')
+    elif what == "a link":
+        (tmp_path / "target.csv").write_text("mine")
+        (out / "load_cmod.csv").symlink_to(tmp_path / "target.csv")
+    elif what == "a file":
+        out.rmdir()
+        out.write_text("mine")
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    target = "" if what == "empty name" else str(out)
+    assert main([str(B4), "--law", "linear", "--h", "0.005", "--steps", "20", "--out", target]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--out" in err, err
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == before
+
+
+def test_the_command_reruns_into_its_own_earlier_output(tmp_path):
+    out = tmp_path / "out"
+    args = [str(B4), "--law", "linear", "--h", "0.005", "--steps", "20", "--out", str(out)]
+    assert main(args) == 0 and main(args) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["load_cmod.csv", "summary.json"]

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from particle.core.nearest import nearest
 from particle.core.scene import Scene, SceneError, Selection
 from .lattice import Particles
 
@@ -23,7 +24,7 @@ def select(scene: Scene, p: Particles, sel: Selection, field: str) -> tuple[np.n
     cand = np.arange(p.n) if sel.body is None else np.flatnonzero(p.body == p.body_names.index(sel.body))
     x = p.x[cand]
     if sel.kind == "point":
-        k = _nearest(np.hypot(x[:, 0] - sel.point[0], x[:, 1] - sel.point[1]), x, tol)
+        k = nearest(np.hypot(x[:, 0] - sel.point[0], x[:, 1] - sel.point[1]), x, tol)
         return cand[[k]], np.ones(1)
     if sel.kind == "box":
         x0, y0, x1, y1 = sel.box
@@ -41,19 +42,13 @@ def select(scene: Scene, p: Particles, sel: Selection, field: str) -> tuple[np.n
             overlap = np.clip(np.minimum(along + D / 2, sel.span[1]) - np.maximum(along - D / 2, sel.span[0]), 0, None)
             if sel.span[1] - sel.span[0] <= tol:       # a zero-length span: the one particle nearest the point
                 overlap = np.zeros(len(along))
-                overlap[_nearest(np.abs(along - sel.span[0]), along[:, None], tol)] = 1.0
+                overlap[nearest(np.abs(along - sel.span[0]), along[:, None], tol)] = 1.0
         idx = cand[outer][overlap > 0]
         w = overlap[overlap > 0]
         w = w / w.sum() if len(w) else w
     if len(idx) == 0:
         raise SceneError(field, _describe(sel), "selects no particle")
     return idx, w
-
-
-def _nearest(dist: np.ndarray, coords: np.ndarray, tol: float) -> int:
-    """Index of the smallest distance; at a tie (within tol) the one of smallest coordinates (lexicographic)."""
-    tied = np.flatnonzero(dist <= dist.min() + tol)
-    return int(tied[np.lexsort(coords[tied].T[::-1])[0]])
 
 
 def _describe(sel: Selection) -> dict:

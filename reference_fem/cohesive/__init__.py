@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from particle.core.scene import Scene
 
@@ -25,7 +26,9 @@ def run(scene: Scene, law: str | None = None, h: float | None = None, element: s
     """(curve, summary) of the scene's beam; h defaults to the body spacing, cmod_max to 10 G_F / f_t."""
     start = time.perf_counter()
     beam = read_beam(scene, law)
-    curve, summary = trace(build(beam, h or scene.spacing, element), cmod_max or 10.0 * beam.G_F / beam.f_t, steps)
+    with threadpool_limits(1, user_api="blas"):     # many small dense solves: threads only contend (about 100x)
+        curve, summary = trace(build(beam, h or scene.spacing, element), cmod_max or 10.0 * beam.G_F / beam.f_t,
+                               steps)
     summary["run_time_s"] = time.perf_counter() - start
     return curve, summary
 

@@ -5,6 +5,7 @@ Newton does not converge with one line and exit code 1."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -29,12 +30,38 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+OWN = ("load_cmod.csv", "summary.json")
+
+
+def check_out(text: str) -> Path:
+    """The output folder, refused by name before computing unless it is new, empty, or holds only an
+    earlier run of this command (its two files, the summary a cohesive one): nothing else is overwritten."""
+    if not text:
+        raise SceneError("--out", text, "must name a folder")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise SceneError("--out", text, "is a file; give a new or empty folder")
+    if out.is_dir():
+        foreign = sorted(p.name for p in out.iterdir() if p.name not in OWN or p.is_symlink() or not p.is_file())
+        summary = out / "summary.json"
+        if not foreign and summary.exists():
+            try:
+                own = "peak_load_N" in json.loads(summary.read_text())
+            except (OSError, ValueError):
+                own = False
+            foreign = [] if own else ["summary.json (not this command's)"]
+        if foreign:
+            raise SceneError("--out", text, f"holds files this command did not write ({', '.join(foreign)}); "
+                             "give a new or empty folder, or one of an earlier cohesive run")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        out = check_out(args.out)
         scene = load_scene(args.scene, args.set)
         curve, summary = run(scene, args.law, args.h, args.element, args.cmod_max, args.steps)
-        out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "load_cmod.csv", curve.to_csv(index=False))
         write_summary(out / "summary.json", {"scene": str(args.scene), **summary})

@@ -89,10 +89,10 @@ ROWS: tuple[Row, ...] = (
     Row("T4: where the plastic hinge forms", "localisation", "model form",
         rf"\(hinge / D = (?P<a>{NUM}), (?P<b>{NUM})\)",
         "{a} D and {b} D from midspan at N = 600 and 2400: pinned to the lattice by the Mohr-Coulomb shear law"),
-    Row("B4 (Grégoire et al. 2013): the PM reproduces a measured load-CMOD curve", "validation", "open",
-        r"The shipped law is (?P<law>\w+) .*?Quick sweep: coarsest sizes only, which are not converged",
-        "quick sweep only (coarsest sizes, not converged): no verdict on the model; shipped law {law} "
-        "(fib Model Code 2010); the converged runs are the full sweep's"),
+    Row("B4 (Grégoire et al. 2013): the model reproduces a measured load-CMOD curve", "validation", "contradicted",
+        rf"peaks at (?P<refs>.*?) against the measured (?P<lo>{NUM}) to (?P<hi>{NUM}) N: every sourced law",
+        "the converged model form (cohesive-crack reference, the paper's E, f_t, G_F) peaks at {refs}, above the "
+        "measured {lo} to {hi} N for every sourced softening law"),
     Row("A rigid striker on T1's beam (ours): the PM against the beam's coupled modal series", "impact", "model form",
         rf"peaks at (?P<f>{NUM}) MN in a first contact of (?P<d>{NUM}) ms and deflects (?P<u>{NUM}) mm: "
         rf"(?P<a>{NUM}) %, (?P<b>{NUM}) % and (?P<c>{NUM}) % against the coupled series of the beam the lattice is, "
