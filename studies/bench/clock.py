@@ -7,6 +7,7 @@ the benchmark's rates are stated in CPU time and its wall times beside them.
 """
 from __future__ import annotations
 
+import os
 import resource
 import subprocess
 import time
@@ -22,6 +23,17 @@ def load_average() -> list[str]:
     """The 1, 5 and 15 min load averages (/proc/loadavg; "?" where there is none)."""
     f = Path("/proc/loadavg")
     return f.read_text().split()[:3] if f.exists() else ["?"] * 3
+
+
+def machine_state(loads: list[list[str]]) -> str:
+    """'quiet' or 'loaded', with the reason: loaded when any recorded 1-min load average exceeds the core
+    count (more runnable threads than cores; the benchmark's own one or two threads count in it)."""
+    ones = [float(x[0]) for x in loads if x and x[0] != "?"]
+    if not ones:
+        return "of unknown load (no /proc/loadavg)"
+    cores = os.cpu_count() or 1
+    state = "loaded" if max(ones) > cores else "quiet"
+    return f"{state} (largest 1-min load average {max(ones):.2f} on {cores} cores, this run's own threads included)"
 
 
 def clocks() -> tuple[float, float]:

@@ -21,7 +21,7 @@ import pandas as pd
 
 from particle.core.output import atomic_write_text
 from particle.core.scene import load_scene
-from .clock import REPEATS, interleaved, load_average, median
+from .clock import REPEATS, interleaved, load_average, machine_state, median
 from .paths import ROOT, SCENES
 
 CASES = {"elastic": "steel_beam_elastic.toml", "J2": "steel_beam_plastic.toml"}
@@ -234,9 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     load_after = load_average()
     head = ["# The FEM step and the rooflines", "", text[2], "",
             f"Run as `python -m studies.bench.fem {' '.join(argv if argv is not None else sys.argv[1:])}`. Load "
-            f"average (1, 5, 15 min) before: {' '.join(load_before)}, after: {' '.join(load_after)}: CPU times, "
-            "medians of interleaved repeats; under load they still grow somewhat (shared caches and memory), so "
-            "these are not a quiet machine's figures."]
+            f"average (1, 5, 15 min) before: {' '.join(load_before)}, after: {' '.join(load_after)}: the machine was "
+            f"{machine_state([load_before, load_after])}. CPU times, medians of interleaved repeats; under load "
+            "they still grow somewhat (shared caches and memory)."]
     atomic_write_text(Path(args.out) / "README.md", "\n".join(head + text[3:]) + "\n")
     return 0
 

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from particle.core.output import atomic_write_text
+from .clock import machine_state
 from .kernels import LARGE
 from .t1 import equal_accuracy_speedup
 
@@ -98,9 +99,9 @@ def stencil_report(df: pd.DataFrame, triad: dict, out: Path, command: str) -> pd
     text = ["# Generated per-stencil kernels (elastic, 1 thread)", "",
             f"The generated kernel ran {gain[0]:.2f} to {gain[1]:.2f} times the structured kernel's rate in CPU time "
             f"({gen['bond_updates_per_s'].min():.3g} to {gen['bond_updates_per_s'].max():.3g} bond updates per "
-            f"CPU-second) and met {met} of its {len(gen)} targets. The machine was loaded (load averages "
-            f"{', '.join(loads)} on 2 cores): CPU times are inflated by the shared caches and memory, wall times "
-            "more so.", "",
+            f"CPU-second) and met {met} of its {len(gen)} targets. The machine was "
+            f"{machine_state([x.split() for x in loads])}; load averages {', '.join(loads)}. Under load CPU "
+            "times are inflated by the shared caches and memory, wall times more so.", "",
             f"`{command}`; STREAM triad {bw:.2f} GB/s per CPU-second on 1 thread "
             f"({triad[1]['wall_GBps']:.2f} GB/s wall). Medians over the interleaved rounds of each row.", "",
             "| kernel | beta | offsets | particles | bonds | bond updates per CPU-s | per wall s | B moved/bond | "
@@ -147,6 +148,11 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     save_figure(fig, path)
 
 
+def _met(met) -> str:
+    """A target's verdict as the README states it: yes / no, or the row's own word (e.g. "no target")."""
+    return met if isinstance(met, str) else ("yes" if met else "no")
+
+
 def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dict, t1: dict | None,
             big: dict | None, load: tuple[list[str], list[str]], path: Path, command: str = "python -m studies.bench",
             code: str = "unknown", sweep: dict | None = None, fem_lines: list[str] | None = None) -> None:
@@ -155,7 +161,8 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dic
     text = [
         "# Performance", "",
         f"Run as `{command}` on code {code}. Load average (1, 5, 15 min) before the run: {' '.join(load[0])}; after "
-        f"it: {' '.join(load[1])} (wall times and the two-thread speed-up mean something only on a quiet machine). "
+        f"it: {' '.join(load[1])}: the machine was {machine_state(list(load))} (wall times and the two-thread "
+        "speed-up mean something only on a quiet machine). "
         "Every time is a median over at least five interleaved repeats, in CPU time (process time; thread "
         "time for the one-thread kernel calls; a child process's user + system time) with the wall time "
         "beside it; rates are per CPU-second. STREAM triad in the same run: "
@@ -165,7 +172,7 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dic
         "| measure | kernel | particles | measured | wall time | target | met |", "|---|---|---|---|---|---|---|",
     ]
     text += [f"| {r['measure']} | {r['kernel']} | {r['particles']} | {fmt(r['measured'])} | {fmt(r['wall'])} | "
-             f"{r['target']} | {'yes' if r['met'] else 'no'} |" for _, r in targets.iterrows()]
+             f"{r['target']} | {_met(r['met'])} |" for _, r in targets.iterrows()]
     text += ["", "## Bond kernel (table.csv)", "",
              "Structured: the bonds as fixed lattice offsets (`particle/pm/grid.py`, `particle/pm/grid_kernel.py`); "
              "bond list: index arrays per bond (`particle/pm/kernels.py`). `bytes_per_bond` is the model data a step "
