@@ -112,3 +112,26 @@ def test_an_elastic_scene_compiles_no_inelastic_law(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=env).stdout.strip()
     assert out.split(" ", 1)[1] == "['elastic']" and int(out.split(" ", 1)[0]) >= 1, out
+
+
+def test_benchmark_sweep_timing_runs_in_a_fresh_folder_and_reports_a_failure(tmp_path, monkeypatch):
+    # the end-to-end sweep's row and README, on stand-in commands (the real sweep takes an hour)
+    import sys
+    import tempfile
+
+    from studies.bench.report import _write_table
+    from studies.bench.sweep import sweep_report, timed_sweep
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    write = ("import os, pathlib; p = pathlib.Path(os.environ['STUDIES_REPORTS']) / 'a'; p.mkdir(parents=True); "
+             "(p / 'headline.json').write_text('{\"status\": \"done\"}'); "
+             "assert not any(pathlib.Path(os.environ['STUDIES_RUNS']).parent.glob('runs/*'))")
+    row = timed_sweep(cmd=[sys.executable, "-c", write])
+    assert row["exit_code"] == 0 and row["studies_done"] == 1 and row["met"] == "yes" and row["wall_min"] > 0
+    assert not any(scratch.iterdir())                   # its temporary folder is gone, nothing else touched
+    failed = timed_sweep(cmd=[sys.executable, "-c", "raise SystemExit(3)"])
+    assert failed["exit_code"] == 3 and failed["met"] == "no" and failed["studies_done"] == 0
+    sweep_report(failed, tmp_path, _write_table)
+    assert "FAILED (exit code 3)" in (tmp_path / "sweep_README.md").read_text()
+    assert (tmp_path / "sweep.csv").is_file() and (tmp_path / "sweep.md").is_file()

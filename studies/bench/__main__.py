@@ -1,7 +1,8 @@
 """Benchmark: bond-kernel throughput of the structured and bond-list kernels against the machine's
 memory bandwidth (STREAM triad, same run), bytes per bond with a bytes-moved model, a large scene's
 set-up and steps, T1's cost, the FEM step (Python and compiled) and each solver's roofline (`fem`), and
-T1 against the FEM reference at equal accuracy, each beside its target.
+T1 against the FEM reference at equal accuracy, each beside its target; `--sweep`: the full studies
+sweep timed end to end from an empty run cache (`sweep`).
 
     python -m studies.bench [--quick] [--sizes 1e3,1e5] [--big N] [--no-accuracy] [--no-fem] [--out reports/performance]
 
@@ -28,6 +29,7 @@ from .kernels import KERNELS, MATERIALS, bytes_moved, kernel_rate, stencil_rates
 from .large import million_steps, recorded_sweep
 from .paths import ROOT
 from .report import _figure, _readme, _write_table, stencil_report, targets_table
+from .sweep import sweep_report, timed_sweep
 from .t1 import t1_equal_accuracy, t1_run, t1_timing
 
 
@@ -52,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stencil", action="store_true", help="only the per-stencil kernel series (elastic, 1 thread: "
                     "generated, structured, bond list) on --sizes (default 1e5, 1e6) x --betas, into OUT/stencil*")
     ap.add_argument("--betas", default="1,4", help="comma-separated beta values of --stencil")
+    ap.add_argument("--sweep", action="store_true", help="only the full sweep timed end to end (`python -m studies "
+                    "run all` from an empty run cache; with --quick the quick sweep), into OUT/sweep*")
+    ap.add_argument("--jobs", type=int, default=2, help="workers of the --sweep run (default 2, the target's cores)")
     ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
     ap.add_argument("--t1-run", default=None, help=argparse.SUPPRESS)          # one fresh-process T1 run (JSON args)
     args = ap.parse_args(argv)
@@ -66,6 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.stencil:
         return _stencil(args, out, list(argv if argv is not None else sys.argv[1:]))
+    if args.sweep:
+        row = timed_sweep(args.jobs, args.quick)
+        sweep_report(row, out, _write_table)
+        print(f"  sweep: {row['wall_min']:.1f} min wall, {row['cpu_min']:.1f} min CPU, exit code {row['exit_code']}; "
+              f"wrote {out}", file=sys.stderr)
+        return 0 if row["exit_code"] == 0 else 1
     load_before = load_average()
     git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
     code = git.stdout.strip() or "unknown"

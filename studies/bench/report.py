@@ -26,7 +26,7 @@ TARGETS = {      # issue 27's targets: (measure, target, comparison); target Non
     "roofline_fem": ("FEM compiled step, T1 quad1: CPU time / roofline (bytes moved per step / triad) [x]", 2.0, "<="),
     "roofline_pm": ("PM step, T1 800 particles: CPU time / roofline (bytes moved per step / triad) [x]", 2.0, "<="),
     "sweep": ("full studies run all on 2 cores [min]: the run times the studies' tables record / 2 (an estimate, "
-              "not timed here)", 30.0, "<="),
+              "not timed here; `--sweep` times it end to end)", 30.0, "<="),
 }
 
 
@@ -205,7 +205,8 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dic
                  f"{big['run_s']:.2f} s CPU ({big['run_wall_s']:.2f} s wall), peak resident memory "
                  f"{big['peak_rss_mb']:.0f} MB."]
     if sweep is not None and sweep["runs"]:
-        text += ["", f"The full `python -m studies run all` sweep is not timed here (it takes hours). The studies' own "
+        text += ["", f"The full `python -m studies run all` sweep is not timed here (it takes hours; `python -m studies.bench "
+                 "--sweep` times it end to end from an empty run cache, into sweep_README.md). The studies' own "
                  f"tables record {sweep['runs']} runs of {sweep['sum_s'] / 3600:.2f} h in all "
                  f"({len(sweep['tables'])} tables, each timed by its study's last run on the code of that day): "
                  f"{sweep['two_jobs_min']:.0f} min on 2 cores at perfect balance. A run that two studies share is "
