@@ -142,3 +142,92 @@ def test_every_shipped_scene_that_cracks_writes_frames():
     for path in cracking:
         o = load_scene(path).output
         assert o.frames_every > 0 or o.frames_dt > 0, path.name
+
+
+def small_frame(rng) -> tuple:
+    """(points, cells, point_data, cell_data) of the kinds every solver writes: vertex and line blocks (two line
+    blocks, as with a rigid body's outline), 3-component and scalar float arrays with NaN, int32 and int8 arrays."""
+    n, m = 7, 5
+    cells = [("vertex", np.arange(n)[:, None]), ("line", rng.integers(0, n, (m, 2)).astype(np.int32)),
+             ("line", np.array([[0, 1]]))]
+    disp = rng.standard_normal((n, 3))
+    disp[2, 1] = np.nan
+    point_data = {"displacement": disp, "rotation": rng.standard_normal(n), "material": np.arange(n, dtype=np.int32)}
+    cell_data = {"cell_kind": [np.zeros(n, np.int8), np.ones(m, np.int8), np.full(1, 2, np.int8)],
+                 "normal_stress": [np.full(n, np.nan), rng.standard_normal(m), np.full(1, np.nan)]}
+    return rng.standard_normal((n, 3)), cells, point_data, cell_data
+
+
+@pytest.mark.verification
+def test_the_one_pass_vtu_writer_holds_what_meshio_writes_and_every_reader_reads_it_exactly(tmp_path):
+    """A frame of the writer (`output.vtu_bytes`: raw appended arrays, the units in FieldData) read back by meshio
+    and by VTK (pyvista) gives every array, cell and the units exactly as given, and what meshio reads from the
+    same mesh written by meshio's own VTU writer (base64 inline arrays, how frames were written before)."""
+    import meshio
+    from particle.core.output import vtu_bytes
+    points, cells, point_data, cell_data = small_frame(np.random.default_rng(3))
+    units = json.dumps({"point_data": {"displacement": "m"}, "cell_data": {"normal_stress": "Pa"}}).encode()
+    (tmp_path / "ours.vtu").write_bytes(vtu_bytes(points, cells, point_data, cell_data, {"units": units}))
+    meshio.write(tmp_path / "theirs.vtu", meshio.Mesh(points, cells, point_data=point_data, cell_data=cell_data),
+                 file_format="vtu", binary=True, compression=None)
+    ours, theirs, vtk = (meshio.read(tmp_path / "ours.vtu"), meshio.read(tmp_path / "theirs.vtu"),
+                         pv.read(tmp_path / "ours.vtu"))
+    assert frame_units(ours) == frame_units(vtk) == json.loads(units)
+    assert np.array_equal(ours.points, points) and np.array_equal(vtk.points, points)
+    assert [(c.type, c.data.tolist()) for c in ours.cells] == [(c.type, c.data.tolist()) for c in theirs.cells]
+    assert np.array_equal(np.concatenate([c.data for c in ours.cells if c.type == "line"]),
+                          np.concatenate([c for k, c in cells if k == "line"]))
+    assert vtk.n_cells == sum(len(c) for _, c in cells)
+    for name, a in point_data.items():
+        for mesh in (ours, theirs, vtk):
+            got = np.asarray(mesh.point_data[name])
+            assert got.dtype == a.dtype and np.array_equal(got, a, equal_nan=True), name
+    for name, blocks in cell_data.items():
+        want = np.concatenate(blocks)
+        for got in (np.concatenate(ours.cell_data[name]), np.concatenate(theirs.cell_data[name]),
+                    np.asarray(vtk.cell_data[name])):
+            assert got.dtype == want.dtype and np.array_equal(got, want, equal_nan=True), name
+
+
+def test_the_vtu_writer_refuses_a_cell_type_or_array_type_it_cannot_write_by_name():
+    from particle.core.output import vtu_bytes
+    points, cells, point_data, cell_data = small_frame(np.random.default_rng(4))
+    with pytest.raises(ValueError, match="'polygon'"):
+        vtu_bytes(points, [("polygon", np.arange(4)[None, :])], {}, {}, {})
+    with pytest.raises(ValueError, match="'broken'.*bool"):
+        vtu_bytes(points, cells, {**point_data, "broken": np.ones(len(points), bool)}, cell_data, {})
+
+
+def test_an_interrupted_frame_leaves_no_file_and_the_series_lists_only_complete_frames(tmp_path, monkeypatch):
+    """A signal between writing a frame and renaming it into place (the last moment before it would count):
+    no frame file of it, no temporary left; frames.pvd lists complete frames only: the first at once, the
+    others within PVD_EVERY_S or when the run ends (`flush`, which the driver calls), never the broken one."""
+    import os
+    from particle.core import output
+    points, cells, point_data, cell_data = small_frame(np.random.default_rng(5))
+    units = {"displacement": "m", "rotation": "rad", "material": "-", "cell_kind": "-", "normal_stress": "Pa"}
+    monkeypatch.setattr(output, "PVD_EVERY_S", 1e9)     # the second frame within the interval, however loaded
+    writer = output.FrameWriter(tmp_path)
+    for t in (0.0, 1.0):
+        writer.write(t, points, cells, point_data, cell_data, units)
+    real = os.replace
+
+    def interrupted(src, dst):
+        if str(dst).endswith(".vtu"):
+            raise KeyboardInterrupt
+        return real(src, dst)
+    monkeypatch.setattr(os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        writer.write(2.0, points, cells, point_data, cell_data, units)
+    monkeypatch.setattr(os, "replace", real)
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["frame_000000.vtu", "frame_000001.vtu"]
+    listed = lambda: list(pv.get_reader(str(tmp_path / "frames.pvd")).time_values)
+    assert listed() == [0.0]                            # written at the first frame, not yet at the second
+    writer.flush()
+    assert listed() == [0.0, 1.0]
+    monkeypatch.setattr(output, "PVD_EVERY_S", 0.0)     # the interval past: a frame is listed once it is written
+    writer.write(3.0, points, cells, point_data, cell_data, units)
+    assert listed() == [0.0, 1.0, 3.0]
+    series = pv.get_reader(str(tmp_path / "frames.pvd"))
+    series.set_active_time_value(1.0)
+    assert np.array_equal(series.read()[0].point_data["material"], point_data["material"])

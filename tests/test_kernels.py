@@ -112,3 +112,20 @@ def test_an_elastic_scene_compiles_no_inelastic_law(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=env).stdout.strip()
     assert out.split(" ", 1)[1] == "['elastic']" and int(out.split(" ", 1)[0]) >= 1, out
+
+
+@pytest.mark.verification
+@pytest.mark.parametrize("times, values", [((0.0, 2.5e-3, 5e-3), (0.0, 1.0, 0.0)),     # triangle
+                                           ((0.0,), (1.0,)),                            # constant
+                                           ((1e-3, 1e-3), (0.0, 1.0)),                  # step at 1 ms
+                                           ((2e-4, 1e-3, 1e-3, 3e-3), (0.5, -1.0, 2.0, 0.25))])   # table with a jump
+def test_the_load_factors_of_a_compiled_run_equal_the_scalar_history_bit_for_bit(times, values):
+    """`History.at` (the factors of every step of a compiled call, in one pass) gives what `History.__call__`
+    (the Python step's factor) gives at every step time, at the breakpoints, a double either side of them
+    and before t = 0."""
+    from particle.core.scene.types import History
+    h = History(times, values)
+    near = np.array(times)
+    t = np.concatenate([np.arange(2000) * 3.0000001e-6, near, np.nextafter(near, -1.0), np.nextafter(near, 1.0),
+                        [-1e-4, 1.0]])
+    assert np.array_equal(h.at(t), np.array([h(float(x)) for x in t]))

@@ -102,6 +102,12 @@ def test_interrupted_run_flushes_history_and_summary(tmp_path):
     assert s["status"] == "interrupted" and "interrupted" in s["reason"]
     df = read_history(tmp_path / "history.csv")
     assert 0 < df["t"].iloc[-1] < 10.0 and len(df) == len(res.t)
+    # the series lists every frame the run wrote, each complete, and nothing else is left in frames/
+    files = sorted(p.name for p in (tmp_path / "frames").iterdir())
+    series = pv.get_reader(str(tmp_path / "frames.pvd"))
+    assert len(files) == len(series.time_values) > 1 and all(f.startswith("frame_") for f in files)
+    series.set_active_time_value(series.time_values[-1])
+    assert series.read()[0].n_points == 800
 
 
 def test_peak_memory_is_the_process_own_not_its_parents():

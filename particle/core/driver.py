@@ -257,6 +257,10 @@ def drive(stepper: Stepper, n_steps: int, scene: Scene, out: Path | None, sample
                 reason = f"interrupted by a signal at step {stepper.n} of {n_steps}"
         except Unstable as exc:
             status, reason = "aborted", str(exc)
+    if frames is not None:              # the series lists every frame of a run that ended (complete or stopped)
+        t0 = time.perf_counter()
+        frames.flush()
+        output_time["writing"] += time.perf_counter() - t0
     wall = time.perf_counter() - t_run
     if progress and status != "complete":
         print(f"[{solver}] {status}: {reason}", file=sys.stderr, flush=True)

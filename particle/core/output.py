@@ -5,10 +5,12 @@ interrupted run never leaves a file that looks complete.
 """
 from __future__ import annotations
 
+import base64
 import json
 import math
 import os
-import shutil
+import sys
+import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -138,40 +140,89 @@ CELL_UNITS = {"cell_kind": "-", "normal_stress": "Pa", "shear_stress": "Pa", "vo
 """The units of the cell data the solvers share (a solver adds its own, e.g. the spring laws' state)."""
 
 
+VTU_COMMENT = "This file was created by particle-vv (particle.core.output.vtu_bytes)"
+VTK_CELL_TYPES = {"vertex": 1, "line": 3, "triangle": 5, "quad": 9, "tetra": 10, "hexahedron": 12}
+"""VTK's cell type of every cell block a frame may hold (meshio's names; for these VTK's node order is meshio's)."""
+VTU_TYPES = {np.dtype(n.lower()): n for n in ("Float32", "Float64", "Int8", "Int16", "Int32", "Int64", "UInt8",
+                                              "UInt16", "UInt32", "UInt64")}
+"""The VTU type name (Float64, Int32, UInt8, ...) of every array dtype a frame may hold."""
+
+
+def vtu_bytes(points: np.ndarray, cells: Sequence[tuple[str, np.ndarray]], point_data: Mapping[str, np.ndarray],
+              cell_data: Mapping[str, Sequence[np.ndarray]], field_data: Mapping[str, bytes]) -> bytes:
+    """A VTK XML UnstructuredGrid built in memory in one pass: every array as raw bytes in the appended
+    data block (`encoding="raw"`, each preceded by its byte count as UInt64: no base64, which cost 2/3 of
+    writing a frame), as ParaView writes them; FieldData (which meshio's writer cannot hold): each entry of
+    `field_data` an ASCII UInt8 array of its bytes. Points (P, 3); `cells` (cell type of VTK_CELL_TYPES,
+    connectivity) blocks; `cell_data` one array per block. Read by VTK (ParaView, pyvista) and meshio."""
+    blocks = [(kind, np.asarray(c)) for kind, c in cells]
+    unknown = [kind for kind, _ in blocks if kind not in VTK_CELL_TYPES]
+    if unknown:
+        raise ValueError(f"frame cell type {unknown[0]!r}: one of {', '.join(VTK_CELL_TYPES)}")
+    conn = np.concatenate([c.ravel() for _, c in blocks])
+    offsets = np.cumsum(np.repeat([c.shape[1] for _, c in blocks], [len(c) for _, c in blocks]), dtype=conn.dtype)
+    types = np.concatenate([np.full(len(c), VTK_CELL_TYPES[kind]) for kind, c in blocks])
+    sections = {"Points": {"Points": points}, "Cells": {"connectivity": conn, "offsets": offsets, "types": types},
+                "PointData": point_data,
+                "CellData": {n: np.concatenate([np.asarray(a) for a in v]) for n, v in cell_data.items()}}
+    xml, raw, at = [], [b"_"], 0
+    for tag, arrays in sections.items():
+        if not arrays:
+            continue
+        xml.append(f"<{tag}>")
+        for name, a in arrays.items():
+            a = np.ascontiguousarray(a)
+            a = a.astype(a.dtype.newbyteorder("="), copy=False)
+            kind = VTU_TYPES.get(a.dtype)
+            if kind is None:
+                raise ValueError(f"frame array {name!r} has dtype {a.dtype}: one of {', '.join(VTU_TYPES.values())}")
+            comps = f' NumberOfComponents="{a.shape[1]}"' if a.ndim == 2 else ""
+            xml.append(f'<DataArray type="{kind}" Name="{name}"{comps} format="appended" offset="{at}"/>')
+            raw += [np.uint64(a.nbytes).tobytes(), memoryview(a).cast("B")]
+            at += 8 + a.nbytes
+        xml.append(f"</{tag}>")
+    fields = "".join(f'<DataArray type="UInt8" Name="{n}" NumberOfTuples="{len(b)}" format="ascii">\n'
+                     + " ".join(map(str, b)) + "\n</DataArray>\n" for n, b in field_data.items())
+    order = "LittleEndian" if sys.byteorder == "little" else "BigEndian"
+    head = (f'<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="0.1" byte_order="{order}" '
+            f'header_type="UInt64">\n<!--{VTU_COMMENT}-->\n<UnstructuredGrid>\n'
+            + (f"<FieldData>\n{fields}</FieldData>\n" if fields else "")
+            + f'<Piece NumberOfPoints="{len(points)}" NumberOfCells="{len(types)}">\n' + "\n".join(xml)
+            + '\n</Piece>\n</UnstructuredGrid>\n<AppendedData encoding="raw">\n')
+    return b"".join([head.encode(), *raw, b"\n</AppendedData>\n</VTKFile>\n"])
+
+
 def frame_units(mesh: Any) -> dict[str, dict[str, str]]:
     """{"point_data": {name: unit}, "cell_data": {name: unit}} of a frame read back with meshio or pyvista:
     the JSON text the field-data array `units` holds (UTF-8 bytes as uint8, readable by every VTK reader)."""
     return json.loads(bytes(np.asarray(mesh.field_data["units"], np.uint8).ravel()).decode())
 
 
-def _add_field_data(src: Path, dst: Path, name: str, data: bytes) -> None:
-    """Copy the VTU `src` to `dst` with a FieldData array `name` of `data` as UInt8 (meshio 5 writes no
-    field data): inserted after the opening <UnstructuredGrid>, the rest streamed as it is."""
-    block = (f'\n<FieldData>\n<DataArray type="UInt8" Name="{name}" NumberOfTuples="{len(data)}" format="ascii">\n'
-             + " ".join(map(str, data)) + "\n</DataArray>\n</FieldData>").encode()
-    tag = b"<UnstructuredGrid>"
-    with open(src, "rb") as f, open(dst, "wb") as g:
-        head = f.read(4096)
-        k = head.index(tag) + len(tag)
-        g.write(head[:k] + block + head[k:])
-        shutil.copyfileobj(f, g, 1 << 20)
+PVD_EVERY_S = 1.0
+"""During a run frames.pvd is rewritten at most once per this many seconds of wall time (and after the first
+frame, and at the end of the run, `FrameWriter.flush`): replacing it after every frame cost more than writing
+the frame (about 0.2 ms of CPU time and up to 2.5 ms of wall time on ext4, which writes a file back when it is
+renamed over an existing one)."""
 
 
 class FrameWriter:
-    """ParaView series: frames/frame_NNNNNN.vtu plus frames.pvd listing the completed frames; every
-    array's unit in the field data `units` (`frame_units`)."""
+    """ParaView series: frames/frame_NNNNNN.vtu plus frames.pvd listing completed frames only (after the
+    first frame, at most PVD_EVERY_S behind during the run, all of them once the run has ended: `flush`);
+    every array's unit in the field data `units` (`frame_units`). Each frame is written under a temporary
+    name and renamed when complete (no fsync: a frame is not worth a flush to disk)."""
 
     def __init__(self, out_dir: str | Path):
         self.out = Path(out_dir)
         (self.out / "frames").mkdir(parents=True, exist_ok=True)
         self.entries: list[tuple[float, str]] = []
+        self.listed = -1                    # the frames frames.pvd lists (-1: not written by this writer)
+        self.listed_at = 0.0                # perf_counter of that write
 
     def write(self, t: float, points: np.ndarray, cells: Sequence[tuple[str, np.ndarray]],
               point_data: Mapping[str, np.ndarray], cell_data: Mapping[str, Sequence[np.ndarray]],
               units: Mapping[str, str]) -> None:
         """Write one VTU (points are 2D or 3D; cell_data holds one array per cell block; `units` the unit of
         every array by name: an array without one is refused, naming it)."""
-        import meshio
         missing = sorted(set(point_data) - set(units)) + sorted(set(cell_data) - set(units))
         if missing:
             raise ValueError(f"frame arrays without a unit: {', '.join(missing)}")
@@ -181,21 +232,18 @@ class FrameWriter:
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.zeros(len(pts))])
         name = f"frame_{len(self.entries):06d}.vtu"
-        path = self.out / "frames" / name
-        tmp = path.with_name(f".{name}.tmp.vtu")
-        mesh = meshio.Mesh(pts, [(k, np.asarray(c)) for k, c in cells],
-                           point_data={k: np.asarray(v) for k, v in point_data.items()},
-                           cell_data={k: [np.asarray(a) for a in v] for k, v in cell_data.items()})
-        raw = tmp.with_name(f".{name}.raw.vtu")
-        meshio.write(raw, mesh, file_format="vtu", binary=True, compression=None)   # zlib cost 2/3 of the write
-        _add_field_data(raw, tmp, "units", stated.encode())
-        raw.unlink()
-        os.replace(tmp, path)
+        data = vtu_bytes(pts, cells, point_data, cell_data, {"units": stated.encode()})
+        atomic_write_bytes(self.out / "frames" / name, data, sync=False)
         self.entries.append((float(t), f"frames/{name}"))
-        self._write_pvd()
+        if self.listed < 0 or time.perf_counter() - self.listed_at >= PVD_EVERY_S:
+            self.flush()
 
-    def _write_pvd(self) -> None:
+    def flush(self) -> None:
+        """Rewrite frames.pvd to list every frame written so far (the driver calls it when the run ends)."""
+        if self.listed == len(self.entries):
+            return
         rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>' for t, f in self.entries)
         text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                 f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
-        atomic_write_text(self.out / "frames.pvd", text, sync=False)     # rewritten after every frame
+        atomic_write_text(self.out / "frames.pvd", text, sync=False)
+        self.listed, self.listed_at = len(self.entries), time.perf_counter()

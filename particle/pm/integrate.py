@@ -16,13 +16,14 @@ from particle.core.driver import (  # noqa: F401  (run_steps: the shared driver'
     Unstable, run_steps,
 )
 from particle.core.ramp import ramp_integral
-from . import contact, kernels, multistep
+from . import contact, kernels, multistep, perturb
 from .model import Model
 from .probes import State
 
 NO_STEPS = np.zeros(0, np.int64)         # a compiled call without records
 NO_ROWS = np.zeros((0, 0))
 FIRST_STEP = np.zeros(1, np.int64)       # a call that keeps the stresses of its one step (`step`)
+FACTOR_WINDOW = 4096                     # steps of load factors evaluated in one pass (`Stepper._factors`)
 
 
 @dataclass
@@ -63,6 +64,8 @@ class Stepper:
             np.add.at(self.base[k], pos, base)
         self.factors = np.zeros(len(m.loads.base))
         self.contact = contact.Contact(m) if m.scene.rigid else None    # rigid bodies: `contact.py`
+        self._kernels: dict[tuple, tuple[Callable, tuple]] = {}         # `_kernel`, resolved once
+        self._table = (0, 0.0, np.empty((0, 0)))                        # `_factors`: first step, dt, factors
         if self.f_prev is None:
             self.f_prev = np.zeros(len(self.load_dofs))
             self.u_prev = np.zeros(len(self.load_dofs))
@@ -102,22 +105,43 @@ class Stepper:
         record the entries of `plan` (source codes, indices: `probes.ProbeSet.plan`) into the rows of
         `rec`, keeping the bond stresses there if `store`. Returns the kinetic, strain and dissipated
         energy of the last step, the steps done and the energy check's code (0: passed; `_finish`)."""
-        m = self.model
-        hist, t0, dt = m.loads.history, self.n * self.dt, self.dt
-        factors = np.empty((n, len(hist)))
-        for k, h in enumerate(hist):
-            factors[:, k] = [h((self.n + s) * dt) for s in range(n)] if n > 1 else h(t0)
-        head = (n, self.n, self.U, self.V, self.F, self.inv_free, self.mass, dt, self.load_dofs, self.base, factors,
-                self.reacting, self.f_prev, self.u_prev, self.scale, self.external, rsteps, rec, *plan)
-        calls = [m.force_kernel(k, g, m.corotational, store) for k, g in enumerate(m.groups)]
-        groups = [(*args, m.area, g.par, g.st, g.sn, g.tau) for (_, args), g in zip(calls, m.groups)]
-        if len(calls) == 1:                             # the group's kernel takes its arrays one by one
-            run, rest = calls[0][0], groups[0]
-        else:                                           # the multi-group loop takes one tuple per group
-            run, rest = multistep.step_kernel(tuple(m.group_key(g, m.corotational) for g in m.groups)), groups
-        done, self.external, kinetic, strain, dissipated, self.scale, bad = run(*head, *rest)
+        run, rest = self._kernel(store)
+        done, self.external, kinetic, strain, dissipated, self.scale, bad = run(
+            n, self.n, self.U, self.V, self.F, self.inv_free, self.mass, self.dt, self.load_dofs, self.base,
+            self._factors(n), self.reacting, self.f_prev, self.u_prev, self.scale, self.external, rsteps, rec, *plan,
+            *rest)
         self.n += done
         return kinetic, strain, dissipated, done, bad
+
+    def _factors(self, n: int) -> np.ndarray:
+        """The load factors of steps self.n .. self.n + n - 1 (n rows, one column per load; `History.at`, the
+        Python step's numbers), rows of a table evaluated FACTOR_WINDOW steps at a time (a compiled call of
+        up to `driver.BLOCK` steps then costs no numpy pass of its own)."""
+        first, dt, table = self._table
+        if not (first <= self.n and self.n + n <= first + len(table) and dt == self.dt):
+            first, dt = self.n, self.dt
+            times = (first + np.arange(max(n, FACTOR_WINDOW))) * dt
+            table = np.column_stack([h.at(times) for h in self.model.loads.history]) if self.model.loads.history \
+                else np.empty((len(times), 0))
+            self._table = first, dt, table
+        return table[self.n - first:self.n - first + n]
+
+    def _kernel(self, store: bool) -> tuple[Callable, tuple]:
+        """(compiled run, its arguments after the step arguments) of the model's groups, resolved once per
+        store flag and kernel choice (`Model.force_kernel`; the group arrays are the groups' own, so the
+        tuple stays valid): one group's kernel takes its arrays one by one, the multi-group loop of
+        `multistep` one tuple per group."""
+        m = self.model
+        key = (store, m.kernel, m.threads, perturb.factor("moment_arm"))
+        if key not in self._kernels:
+            calls = [m.force_kernel(k, g, m.corotational, store) for k, g in enumerate(m.groups)]
+            groups = tuple((*args, m.area, g.par, g.st, g.sn, g.tau) for (_, args), g in zip(calls, m.groups))
+            if len(calls) == 1:
+                self._kernels[key] = calls[0][0], groups[0]
+            else:
+                keys = tuple(m.group_key(g, m.corotational) for g in m.groups)
+                self._kernels[key] = multistep.step_kernel(keys), groups
+        return self._kernels[key]
 
     def _finish(self, kinetic: float, strain: float, dissipated: float, bad: int) -> None:
         """After a compiled call: abort (`_check`, naming the failed step) if its energy check failed."""

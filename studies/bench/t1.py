@@ -144,13 +144,14 @@ def equal_accuracy_speedup(ratio: pd.DataFrame, column: str = "fem_over_pm") -> 
 def t1_timing(repeats: int = 7) -> dict:
     """T1 elastic, 800 particles, 40 ms with every output file: median total CPU and wall time (set-up,
     time loop, history, summary, frames) and output share in this process (compiled code warm) over
-    `repeats` (at least REPEATS), the last run's set-up and loop as its summary.json states them (wall
-    time); fresh processes with numba's cache warm, REPEATS of them (medians), and
-    one with an empty compilation cache (the one-off compile, about a minute: once)."""
+    `repeats` (at least REPEATS), with the median CPU time of each phase as summary.json states it (set-up,
+    time loop, finish) and the last run's set-up and loop (wall time); fresh processes with numba's cache
+    warm, REPEATS of them (medians), and one with an empty compilation cache (the one-off compile, about a
+    minute: once)."""
     import tempfile
     scene = SCENES / "steel_beam_elastic.toml"
     simulate(load_scene(scene, ["solver.t_end=1e-4"]), out_dir=tempfile.mkdtemp(), progress=False)
-    walls, cpus, shares, writing = [], [], [], []
+    walls, cpus, shares, writing, phases = [], [], [], [], []
     for _ in range(max(repeats, REPEATS)):
         with tempfile.TemporaryDirectory() as out:
             start = clocks()
@@ -160,6 +161,7 @@ def t1_timing(repeats: int = 7) -> dict:
             cpus.append(cpu)
             shares.append(res.summary["output_time_s"]["total"] / wall)
             writing.append(res.summary["output_time_s"]["writing"] / wall)
+            phases.append(res.summary["cpu_time_s"])
     code = (f"from particle.core.run import simulate; "
             f"from particle.core.scene import load_scene; import tempfile; "
             f"simulate(load_scene({str(scene)!r}), out_dir=tempfile.mkdtemp(), progress=False)")
@@ -171,6 +173,7 @@ def t1_timing(repeats: int = 7) -> dict:
             "kernel": res.summary["choices"]["kernel"], "setup_wall_s": res.summary["time_s"]["setup"],
             "writing_share": median(writing), "repeats": len(walls),
             "steps": res.summary["steps"], "loop_wall_s": res.summary["time_s"]["loop"],
+            **{f"{p}_cpu_s": median([c[p] for c in phases]) for p in ("setup", "loop", "finish")},
             "process_cold_cache_s": fresh["cold"][0][1], "process_cold_cache_wall_s": fresh["cold"][0][0],
             "process_warm_cache_s": median([c for _, c in fresh["warm"]]),
             "process_warm_cache_wall_s": median([w for w, _ in fresh["warm"]])}

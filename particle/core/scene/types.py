@@ -10,6 +10,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 METHODS = ("pm", "dem", "fem")
 WEIGHTS = ("paper", "linear", "cosine")
 BOUNDARY = ("none", "ghost", "interior_n0", "none_no_images")
@@ -146,6 +148,18 @@ class History:
                 hi = mid
         t0, t1 = ts[lo], ts[hi]
         return vs[lo] + (vs[hi] - vs[lo]) * (t - t0) / (t1 - t0) if t1 > t0 else vs[hi]
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        """The factor at every time of `t` [s]: `__call__`'s branches and operations element by element (the
+        same doubles), the interval found by `searchsorted` (the last point at or before t)."""
+        ts, vs, t = np.asarray(self.times, float), np.asarray(self.values, float), np.asarray(t, float)
+        hi = np.minimum(np.searchsorted(ts, t, side="right"), len(ts) - 1)
+        lo = np.maximum(hi - 1, 0)
+        t0, t1 = ts[lo], ts[hi]
+        span = t1 > t0
+        inside = np.where(span, vs[lo] + (vs[hi] - vs[lo]) * (t - t0) / np.where(span, t1 - t0, 1.0), vs[hi])
+        before = np.where(t == ts[0], vs[0], 0.0 if ts[0] > 0 else vs[0])
+        return np.where(t <= ts[0], before, np.where(t >= ts[-1], vs[-1], inside))
 
 
 @dataclass(frozen=True)
