@@ -1,7 +1,8 @@
 """The generated per-stencil kernels (particle/pm/stencil_gen.py) against the bond-list kernel: forces,
-energies and stresses after one call on every shipped scene where they apply and on random scenes;
-whole runs of T1 and T3 against the bond-list path; the exact variant against the structured kernel
-bit for bit; which kernel a model picks and why; the cache key of a generated module."""
+energies, stresses and spring state after one call on every shipped scene where they apply and on random
+scenes (laws without and with state); whole runs of T1, T2 (plastic) and T3 against the bond-list path;
+the exact variant against the structured kernel bit for bit; which kernel a model picks and why; the
+cache key of a generated module."""
 import shutil
 
 import numpy as np
@@ -27,6 +28,8 @@ def _field(model, seed: int = 1) -> np.ndarray:
 def _compare_with_bond_list(model, U: np.ndarray) -> None:
     assert model.kernel == "generated", model.generated_reason
     compare_one_call(model, U, "generated")
+    for g in model.groups:              # a law with state: the field reached its inelastic branches
+        assert g.law.n_state == 0 or np.count_nonzero(np.any(g.st != 0.0, axis=1)) > g.n // 20, g.law.name
 
 
 def _applies(scene_file: str) -> bool:
@@ -37,23 +40,30 @@ def _applies(scene_file: str) -> bool:
 @pytest.mark.parametrize("scene_file", SHIPPED)
 def test_generated_kernel_gives_the_bond_list_forces_energies_and_stresses_on_every_shipped_scene(scene_file):
     model = build_model(load_scene(SCENES / scene_file))
-    if model.kernel != "generated":             # laws with state, several parameter rows: say why
+    if model.kernel != "generated":             # several bond groups, laws not generated: say why
         assert model.choices["kernel_generated_refusal"]
         pytest.skip(f"generated kernel does not apply: {model.choices['kernel_generated_refusal']}")
     assert model.choices["kernel"] == "generated" and model.choices["kernel_generated_refusal"] is None
-    _compare_with_bond_list(model, _field(model))
+    inelastic = any(g.law.n_state for g in model.groups)
+    _compare_with_bond_list(model, _field(model) * (STRETCH if inelastic else 1.0))
 
 
-def test_the_generated_kernel_applies_to_the_elastic_shipped_scenes():
-    # T1 (steel_beam_elastic) and T3 (the striker) are elastic on one parameter row
+def test_the_generated_kernel_applies_to_the_elastic_and_the_plastic_shipped_scenes():
+    # T1 (steel_beam_elastic) and T3 (the striker) are elastic on one parameter row; T2 elasto-plastic
     assert _applies("steel_beam_elastic.toml") and _applies("steel_beam_striker.toml")
+    assert _applies("steel_beam_plastic.toml")
 
 
+STRETCH = 10.0              # the field's scale on laws with state: strains up to ~1e-2, past the yield strain
 RANDOM = 4                  # random scenes: each new stencil and weight compiles its own module (10-45 s)
+RANDOM_STATEFUL = 2         # of which with state (elasto-plastic, yield strain 5e-4)
+PLASTIC_ROUNDS = 100       # T2: 1000 steps (the first yield comes before; `test_whole_runs...` checks it)
+PLASTIC = {"model": "elastoplastic", "E": 2e11, "nu": 0.3, "density": 7850.0, "yield_stress": 1e8}
 
 
-def _random_scene(seed: int) -> dict:
-    """A block of random size and stencil, with random symmetry planes, boundary treatment, weight and notch."""
+def _random_scene(seed: int, material: dict | None = None) -> dict:
+    """A block of random size and stencil, with random symmetry planes, boundary treatment, weight and notch;
+    `material` in place of the elastic one, with a weaken line across the block (two parameter rows)."""
     rng = np.random.default_rng(seed)
     nx, ny = (int(v) for v in rng.integers(5, 40, 2))
     solver = {"beta": float(rng.choice([1.0, 2.0, 4.0, 5.0, 8.0])), "weight": str(rng.choice(["paper", "linear", "cosine"])),
@@ -69,7 +79,11 @@ def _random_scene(seed: int) -> dict:
     if rng.random() < 0.4 and nx > 6:
         x = 0.01 * (nx // 2) + 0.005                # between two columns of particles, from the bottom edge
         extra["notches"] = {"n": {"from": [x, 0.0], "to": [x, 0.01 * (ny // 3 + 1)]}}
-    return block_scene(nx=nx, ny=ny, solver=solver, **extra)
+    scene = block_scene(nx=nx, ny=ny, solver=solver, **extra)
+    if material is not None:
+        scene["materials"]["m"] = dict(material)
+        scene["weaken"] = {"w": {"line": {"y": 0.01 * (ny // 2) + 0.005}, "factor": 0.7}}
+    return scene
 
 
 @pytest.mark.slow          # each stencil and weight compiles its own module (10-60 s on a loaded machine)
@@ -78,6 +92,15 @@ def _random_scene(seed: int) -> dict:
 def test_generated_kernel_gives_the_bond_list_forces_on_random_scenes(seed):
     model = build_model(parse_scene(_random_scene(seed)))
     _compare_with_bond_list(model, _field(model, seed) * (1 + seed))
+
+
+@pytest.mark.slow          # each stencil compiles its own module of the law (10-60 s on a loaded machine)
+@pytest.mark.verification
+@pytest.mark.parametrize("seed", range(RANDOM_STATEFUL))
+def test_generated_kernel_with_state_gives_the_bond_list_forces_and_state_on_random_scenes(seed):
+    model = build_model(parse_scene(_random_scene(seed, PLASTIC)))
+    assert len(model.groups[0].par) == 2              # the weaken line's rows: the slot code picks the row
+    _compare_with_bond_list(model, _field(model, seed) * STRETCH)
 
 
 @pytest.mark.slow          # compiles the exact variants (8-15 s each on a loaded machine)
@@ -102,19 +125,25 @@ def test_exact_generated_kernel_equals_the_structured_kernel_bit_for_bit(seed):
 
 
 @pytest.mark.verification
-@pytest.mark.parametrize("scene_file, overrides", [("steel_beam_elastic.toml", ()), ("steel_beam_striker.toml", ()),
-                                                   ("tension_plate.toml", ("solver.elastic=true",))])
-def test_whole_runs_of_t1_and_t3_agree_with_the_bond_list_path(scene_file, overrides):
-    # 300 steps, a record with stored stresses every 10 (compiled runs and the Python step); T3's concrete
-    # has state (the bond list runs it), its elastic analysis runs the generated kernel
+@pytest.mark.parametrize("scene_file, overrides, rounds", [("steel_beam_elastic.toml", (), 30),
+                                                           ("steel_beam_striker.toml", (), 30),
+                                                           ("tension_plate.toml", ("solver.elastic=true",), 30),
+                                                           ("steel_beam_plastic.toml", (), PLASTIC_ROUNDS)])
+def test_whole_runs_of_t1_t2_and_t3_agree_with_the_bond_list_path(scene_file, overrides, rounds):
+    # rounds x 10 steps, a record with stored stresses every 10 (compiled runs and the Python step); T3's
+    # elastic analysis and T1 run the generated kernel without state, T2 the one with state (past first yield)
     out = {}
     for kind in ("auto", "bond_list"):
-        *values, ran = run_of_steps(load_scene(SCENES / scene_file, list(overrides)), kind, 30)
-        out[ran] = values
-    (Ug, eg, wg, sg), (Ub, eb, wb, sb) = out["generated"], out["bond_list"]
+        *values, ran, state = run_of_steps(load_scene(SCENES / scene_file, list(overrides)), kind, rounds)
+        out[ran] = values, state
+    ((Ug, eg, wg, sg), stg), ((Ub, eb, wb, sb), stb) = out["generated"], out["bond_list"]
     assert np.abs(Ub).max() > 0 and np.abs(sb).max() > 0
     assert rel(Ug, Ub) <= 1e-11 and rel(sg, sb) <= 1e-11
     assert eg == pytest.approx(eb, rel=1e-11) and wg == pytest.approx(wb, rel=1e-11)
+    assert stg.keys() == stb.keys()
+    for name in stb:
+        assert rel(stg[name], stb[name]) <= 1e-11, name
+    assert "dissipated" not in stb or np.count_nonzero(stb["dissipated"]) > 0     # T2 yielded within the run
 
 
 def test_the_model_records_which_kernel_runs_and_why_the_generated_one_does_not():
@@ -129,9 +158,34 @@ def test_the_model_records_which_kernel_runs_and_why_the_generated_one_does_not(
     plastic = block_scene(nx=8, ny=6)
     plastic["materials"]["m"].update(model="elastoplastic", yield_stress=3e8)
     model = build_model(parse_scene(plastic))
-    assert model.kernel == "bond_list" and "state" in model.choices["kernel_generated_refusal"]
+    assert model.kernel == "generated" and model.choices["kernel_generated_refusal"] is None
+    model.use_kernel("structured")                  # the two-pass form, on request
+    assert model.kernel == "structured" and model.choices["kernel_generated_refusal"] == "structured requested"
     model.use_kernel("bond_list")
     assert model.choices["kernel"] == "bond_list"
+    plastic["solver"]["kinematics"] = "corotational"  # a law with state the generated kernel refuses: the bond list
+    model = build_model(parse_scene(plastic))
+    reason = model.choices["kernel_fallback_reason"]
+    assert model.kernel == "bond_list" and "has state" in reason and "corotational" in reason
+
+
+def test_a_model_of_several_groups_with_state_keeps_the_bond_list_and_says_why():
+    # RC: concrete and composite groups step in one compiled loop of bond-list groups (multistep)
+    model = build_model(load_scene(SCENES / "rc_beam.toml"))
+    assert model.kernel == "bond_list" and "several bond groups" in model.choices["kernel_generated_refusal"]
+
+
+@pytest.mark.skipif(__import__("numba").config.NUMBA_NUM_THREADS < 2, reason="numba has one thread here")
+def test_threads_move_a_model_with_state_to_the_bond_list_and_back():
+    from studies.bench.kernels import block
+    model = build_model(parse_scene(block(90 * 60, "elastoplastic")))
+    assert model.kernel == "generated"
+    model.set_threads(2)
+    try:
+        assert model.kernel == "bond_list" and "threads" in model.choices["kernel_fallback_reason"]
+    finally:
+        model.set_threads(1)
+    assert model.kernel == "generated"
 
 
 def test_a_group_of_several_parameter_rows_runs_the_structured_kernel_and_says_why():

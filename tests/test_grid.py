@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from particle.core.scene import load_scene, parse_scene
+from particle.pm import stencil_gen
 from particle.pm.integrate import Stepper
 from particle.pm.model import build_model
 from particle.pm.timestep import stable_dt
@@ -50,8 +51,9 @@ def compare_one_call(model, U: np.ndarray, kind: str = "structured") -> None:
 def test_structured_kernel_gives_the_bond_list_forces_energies_and_state_on_every_shipped_scene(scene_file):
     model = build_model(load_scene(SCENES / scene_file))
     stateless = all(g.law.name == "elastic" for g in model.groups)
-    assert model.choices["kernel"] == ("generated" if stateless else "bond_list")        # the default ("auto")
-    assert stateless or "has state" in model.choices["kernel_fallback_reason"]
+    one_stateful = len(model.groups) == 1 and model.groups[0].law.name in stencil_gen.STATEFUL
+    assert model.choices["kernel"] == ("generated" if stateless or one_stateful else "bond_list")   # the default ("auto")
+    assert stateless or one_stateful or "has state" in model.choices["kernel_fallback_reason"]
     x = model.particles.x
     U = np.column_stack([2e-4 * np.sin(7.0 * x[:, 0]) * x[:, 1], 1e-4 * np.cos(5.0 * x[:, 0] + 3.0 * x[:, 1]),
                          1e-4 * np.sin(11.0 * x[:, 1])])           # bends, stretches, shears (plastic, cracked)
@@ -60,15 +62,16 @@ def test_structured_kernel_gives_the_bond_list_forces_energies_and_state_on_ever
 
 
 def run_of_steps(scene, kind: str, rounds: int) -> tuple:
-    """(U, strain energy, external work, bond stresses, the kernel that ran) after `rounds` x 10 steps of the
-    scene's model on kernel `kind`: 9 in one compiled call, then one Python step that records (stresses kept)."""
+    """(U, strain energy, external work, bond stresses, the kernel that ran, the spring state) after `rounds` x 10
+    steps of the scene's model on kernel `kind`: 9 in one compiled call, then one Python step that records
+    (stresses kept)."""
     model = build_model(scene)
     model.use_kernel(kind)
     stepper = Stepper(model, stable_dt(model)[0])
     for _ in range(rounds):
         stepper.steps(9)
         state = stepper.step(True)
-    return stepper.U.copy(), state.strain, stepper.external, model.bond_stress()[0], model.kernel
+    return stepper.U.copy(), state.strain, stepper.external, model.bond_stress()[0], model.kernel, model.bond_state()
 
 
 @pytest.mark.verification
@@ -148,7 +151,8 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
     el = df[(df["material"] == "elastic") & (df["threads"] == 1)].set_index("kernel")["bytes_per_bond"]
     assert el["structured"] < 16 < el["bond_list"]
     targets = pd.read_csv(tmp_path / "targets.csv")
-    assert {"measured", "target", "met"} <= set(targets.columns) and len(targets) == 10      # no rooflines: --no-fem
+    assert {"measured", "target", "met"} <= set(targets.columns) and len(targets) == 12      # no rooflines: --no-fem
+    assert len(targets[targets["measure"].str.startswith("softening concrete kernel")]) == 2     # per kernel
     eq = targets[targets["measure"].str.startswith("T1 at equal accuracy")]
     assert len(eq) == 1 and eq["target"].tolist() == ["none"] and eq["met"].tolist() == ["no target"]     # retired
     sweep = targets[targets["measure"].str.startswith("full studies run all")]

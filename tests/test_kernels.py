@@ -112,3 +112,18 @@ def test_an_elastic_scene_compiles_no_inelastic_law(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=env).stdout.strip()
     assert out.split(" ", 1)[1] == "['elastic']" and int(out.split(" ", 1)[0]) >= 1, out
+
+
+def test_benchmark_stencil_series_of_a_law_with_state_on_a_small_block(tmp_path):
+    # the generated half-stencil kernel beside the structured two-pass form and the bond list, one thread,
+    # every call from the virgin state; its target in the report (issue 27 item 3: elasto-plastic >= 1.2e8)
+    import pandas as pd
+
+    from studies.bench.kernels import stencil_rates
+    from studies.bench.report import stencil_report
+    rows = stencil_rates(900, 1.0, 5, "elastoplastic")
+    assert [r["kernel"] for r in rows] == ["generated", "structured", "bond_list"]
+    assert all(r["material"] == "elastoplastic" and r["repeats"] == 5 and r["bond_updates_per_s"] > 0 for r in rows)
+    assert rows[0]["bytes_moved_per_bond"] < rows[2]["bytes_moved_per_bond"]
+    df = stencil_report(pd.DataFrame(rows), {1: {"cpu_GBps": 10.0, "wall_GBps": 5.0}}, tmp_path, "bench")
+    assert df["target"].tolist()[0] == 1.2e8 and df["met"].tolist()[1:] == ["-", "-"]

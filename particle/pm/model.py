@@ -130,24 +130,30 @@ class Model:
         reason for each fall-back in `choices`. All give the same forces to round-off.
 
         "structured": the structured kernel wherever its layout can express the model; "auto" (the
-        default of `build_model`): the structured layout only for models whose laws are all stateless,
-        where the vectorised gather form runs (laws with state run the two-pass form, measured slower
-        than the bond list: T2 212 against 145 us a step, T4 367 against 233, CPU time), and on it the
-        generated kernel where that applies (`_pick_generated`); "generated": the same as "auto";
-        "bond_list": always the bond list."""
+        default of `build_model`): the structured layout for models whose laws are all stateless (the
+        vectorised gather form) and for a model of one bond group with state that the generated
+        half-stencil kernel runs (`stencil_gen.refusal`), and on it the generated kernel where that
+        applies (`_pick_generated`); other models with state run the bond list (the structured two-pass
+        form measured slower than the bond list: T2 212 against 145 us a step, T4 367 against 233, CPU
+        time; several groups step in one compiled loop of bond-list groups, `multistep`); "generated":
+        the same as "auto"; "bond_list": always the bond list."""
         if kind not in ("auto", "generated", "structured", "bond_list"):
             raise ValueError(f"kernel = {kind!r}: one of auto, generated, structured, bond_list")
         reason = "bond_list requested" if kind == "bond_list" else ""
         unknown = [g.law.name for g in self.groups if not grid_kernel.known(g.law.code)]
         if not reason and unknown:
             reason = f"spring law {unknown[0]} has no structured kernel"
-        stateful = [g.law.name for g in self.groups if g.law.code not in grid_kernel.STATELESS]
-        if not reason and kind in ("auto", "generated") and stateful:
-            reason = (f"spring law {stateful[0]} has state: the structured two-pass form is slower than the bond "
-                      "list for it (Model.use_kernel('structured') runs it)")
+        stateful = [g for g in self.groups if g.law.code not in grid_kernel.STATELESS]
+        auto = kind in ("auto", "generated")
+        if not reason and auto and stateful:
+            reason = self._stateful_reason(stateful[0])
         grid = groups = None
         if not reason:
             grid, groups, reason = structure(self)
+        if not reason and auto and stateful and (why := stencil_gen.refusal(grid, stateful[0], self.corotational,
+                                                                          self.threaded(stateful[0]))):
+            reason = self._stateful_reason(stateful[0], why)
+            grid = groups = None
         self.kernel = "bond_list" if reason else "structured"
         self.kernel_reason, self.grid, self.grid_groups, self.kernel_request = reason, grid, groups, kind
         for g in self.groups:
@@ -158,10 +164,20 @@ class Model:
         self.choices["kernel_fallback_reason"] = reason or None
         self._pick_generated()
 
+    def _stateful_reason(self, g: BondGroup, why: str = "") -> str:
+        """Why a model with state (its group g) runs the bond list under "auto" ('' where the generated
+        half-stencil kernel may run it: one group; `why`, its refusal on the layout)."""
+        if len(self.groups) > 1:
+            why = "several bond groups (they step in one compiled loop of bond-list groups, multistep)"
+        elif not why:
+            why = stencil_gen.refusal(None, g, self.corotational, self.threaded(g))
+        return (f"spring law {g.law.name} has state and the generated kernel does not run it: {why} (the structured "
+                "two-pass form is slower than the bond list; Model.use_kernel('structured') runs it)") if why else ""
+
     def _pick_generated(self) -> None:
         """On the structured layout, the generated kernel where every group allows it (`stencil_gen.refusal`:
-        a stateless law, small kinematics, serial, one parameter row); `choices` records the kernel and
-        why the generated one does not run."""
+        a stateless law on one parameter row or a law of `stencil_gen.STATEFUL`, small kinematics, serial);
+        `choices` records the kernel and why the generated one does not run."""
         if self.kernel == "bond_list":
             self.generated_reason = self.kernel_reason
         elif self.kernel_request == "structured":
@@ -230,8 +246,14 @@ class Model:
             raise ValueError(f"threads = {n}: must be between 1 and {numba.config.NUMBA_NUM_THREADS} "
                              "(the cores numba sees)")
         numba.set_num_threads(n)
+        threaded = [self.threaded(g) for g in self.groups]
         self.threads = n
-        self._pick_generated()
+        stateful = any(g.law.code not in grid_kernel.STATELESS for g in self.groups)
+        if stateful and self.kernel_request in ("auto", "generated") and threaded != [self.threaded(g) for g in
+                                                                                         self.groups]:
+            self.use_kernel(self.kernel_request)     # a law with state: the serial generated kernel or the bond list
+        else:
+            self._pick_generated()
 
     @property
     def n_dofs(self) -> int:

@@ -1,4 +1,5 @@
-"""Generated per-stencil kernels for laws without state (`grid_kernel.STATELESS`) in small kinematics.
+"""Generated per-stencil kernels in small kinematics: laws without state (`grid_kernel.STATELESS`), and
+laws with state (`STATEFUL`, each bond evaluated once: see the end of this docstring).
 
 The gather form of `grid_kernel` (every site sums c_k w_o f over its 2H offsets, each bond evaluated
 from both ends) written out for one stencil and one law: the offsets' unit vectors (e_x, e_y) and
@@ -21,9 +22,24 @@ per block in the order of the structured kernel. A step that stores stresses run
 the half offsets (each bond once, at its lower site) on that step only. Image bonds run after, by
 `grid_kernel.grid_forces` on an empty range of sites (its image-bond list).
 
+A law with state (plastic strains, damage, shear history) is evaluated once per bond, from its lower
+site (the half stencil, offsets o < H, in ascending s_o): per site k and half offset o whose slot holds
+a bond (slot code > 0, row p = code - 1, group bond b = bond[o, k]), j = k + s_o,
+
+    the law's stress and energy at (eps, gam) of the bond (its state st[b] read and written in place)
+    F_k += c_k w_o f (in registers),  F_j -= c_j w_o (f_x, f_y), M_j += c_j w_o f_m  (the reaction, in F)
+    E += e (A r_o / 2) (c_k w_o + c_j w_o)  (stored and dissipated)
+
+the operations of the bond-list kernel (`kernels.group_forces`) for that bond. The group's bonds are
+sorted by their lower particle, then the higher (`bonds.build_bonds`, `kernels.chunk_layout`), so the
+site loop walks the state rows st[b] and the stress rows in their memory order. Stresses are written in
+the same loop (run-time `keep`), the state on every call. The loop is scalar (the reaction into F_j is
+a store that a later site reads).
+
 Cache: the module text of a (law, stencil, moment arm) is written into `$PARTICLE_CACHE_DIR/stencil`
 under a digest of the key, of this generator and of every source the generated code inlines or calls
-(`kernels.py`, `grid_kernel.py`, `grid.py`, the law registry and the law's module), so an edit in any of
+(`kernels.py`, `grid_kernel.py`, `grid.py`, and the laws' stamp: the digest of every compiled module of
+the package, `particle.core.compiled`), so an edit in any of
 them gives a new module (numba's own cache, keyed on the generated file's time stamp, would not see an
 edit in another module's inlined function).
 """
@@ -44,6 +60,8 @@ from .laws import get as get_law
 from .multistep import load_generated
 
 MAX_OFFSETS = 64        # offsets a one-word site mask holds (beta = 4 has 48)
+STATEFUL = ("elastoplastic", "composite", "elastoplastic_hardening")     # laws with state the half-stencil
+                                                                        # kernel runs (tested against the bond list)
 SOURCES = ("stencil_gen.py", "kernels.py", "grid_kernel.py", "grid.py")     # what a generated kernel is built from
 HERE = Path(__file__).parent
 FASTMATH = ("contract",)    # the models' choice: fused multiply-adds (forces within 1e-16 of the exact sums,
@@ -78,18 +96,21 @@ def key_of(grid: Grid, law: str, fastmath: tuple[str, ...] = ()) -> StencilKey:
                       tuple(float(v) for v in grid.w), perturb.factor("moment_arm"), tuple(sorted(fastmath)))
 
 
-def refusal(grid: Grid, group, corotational: bool, threaded: bool) -> str:
-    """'' if the generated kernel runs this group, else why it does not (the structured kernel does)."""
+def refusal(grid: Grid | None, group, corotational: bool, threaded: bool) -> str:
+    """'' if the generated kernel runs this group, else why it does not (the structured kernel or, for a
+    law with state, the bond list does: `Model.use_kernel`); `grid` None: the checks that need no layout."""
     from .grid_kernel import STATELESS
-    if group.law.code not in STATELESS:
-        return f"spring law {group.law.name} has state (the generated kernels are for laws without state)"
+    law = group.law
+    if law.code not in STATELESS and law.code not in STATEFUL:
+        return (f"spring law {law.name} has no generated kernel (generated: "
+                f"{', '.join((*STATELESS, *STATEFUL))})")
     if corotational:
         return "corotational kinematics (the generated kernels are small-strain)"
     if threaded:
         return "threads (the generated kernel is serial)"
-    if len(group.par) != 1:
+    if law.code in STATELESS and len(group.par) != 1:
         return f"{len(group.par)} spring parameter rows in one group (the generated kernel takes one)"
-    if len(grid.shift) > MAX_OFFSETS:
+    if grid is not None and len(grid.shift) > MAX_OFFSETS:
         return f"{len(grid.shift)} stencil offsets (a site mask holds {MAX_OFFSETS})"
     return ""
 
@@ -142,29 +163,30 @@ def _preamble(key: StencilKey, unsigned: bool) -> list[str]:
     return out
 
 
-def source(key: StencilKey) -> str:
-    """The module text of the generated kernel for `key`: `sites` (no edge test), `edge_sites` (clamped
-    neighbours), `stresses`, `forces` (one group's force call, the contract of `grid_kernel.grid_forces`
-    for a stateless law) and `run` (the time-step contract of `grid_kernel._grid_kernel`)."""
-    H = len(key.offsets) // 2
+LAYOUT = ("lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images, buf, mask, eb, bi, bj, ex, ey, r0, sx, sy, sr, ki, "
+          "kj, pid, A, par, st, sn, tau")    # the layout arguments of `forces` and `run` (`layout_args`, the images)
+IMAGES = ("grid_forces({law!r}, False, False, keep, half, U, F, dt, 0, 0, shift, gex, gey, gr0, gw, c, code, bond, "
+          "images, buf, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau)")   # image bonds, no sites
+
+
+def _jit(fastmath: tuple[str, ...] = ()) -> str:
+    """The decorator line of a generated function (`fastmath`: LLVM flags, () = exact IEEE arithmetic)."""
+    return f'@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={set(fastmath) or False!r})'
+
+
+def _stateless(key: StencilKey) -> list[str]:
+    """`sites` (no edge test), `edge_sites` (clamped neighbours), `stresses` and `forces` of a law without
+    state: the gather form, each bond from both ends (module docstring)."""
     head = ["Uf", "Ff", "c", "mask", "eb", "base", "k0", "k1", "shift", "gr0", "A", "par", "st", "half"]
-    lines = ['"""Generated by particle.pm.stencil_gen: do not edit."""', "import numba as nb", "import numpy as np",
-             "from particle.pm.grid_kernel import _strain_small, grid_forces",
-             "from particle.pm.kernels import finish_step, record_energies, record_state, record_stresses",
-             "from particle.pm.laws import law_energy, law_stress", f"BLOCK = {BLOCK}", f"H = {H}",
-             f"OFFSETS = {key.offsets!r}", "", "",
-             f'@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={set(key.fastmath) or False!r})',
-             f"def sites({', '.join(head)}):",
+    lines = [_jit(key.fastmath), f"def sites({', '.join(head)}):",
              *_preamble(key, True),
              "    for k in range(np.uint64(k0), np.uint64(k1)):      # unsigned: no wrap-around test",
              *_site_body(key, False), "", "",
-             '@nb.njit(cache=True, nogil=True, error_model="numpy")',
-             f"def edge_sites({', '.join(head)}):",
+             _jit(), f"def edge_sites({', '.join(head)}):",
              *_preamble(key, False),
              "    for k in range(k0, k1):",
              *_site_body(key, True), "", ""]
-    lines += ['@nb.njit(cache=True, nogil=True, error_model="numpy")',
-              "def stresses(U, lo, hi, shift, gex, gey, gr0, code, bond, par, st, sn, tau):",
+    lines += [_jit(), "def stresses(U, lo, hi, shift, gex, gey, gr0, code, bond, par, st, sn, tau):",
               "    S = U.shape[0]",
               "    for o in range(H):                 # each bond once, at its lower site",
               "        s, exb, eyb, r = shift[o], gex[o], gey[o], gr0[o]",
@@ -177,10 +199,7 @@ def source(key: StencilKey) -> str:
               "                b = np.uint32(bond[o, k])",
               "                sn[b] = s_n",
               "                tau[b] = s_t", "", ""]
-    layout = ("lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images, buf, mask, eb, bi, bj, ex, ey, r0, sx, sy, "
-              "sr, ki, kj, pid, A, par, st, sn, tau")
-    lines += ['@nb.njit(cache=True, nogil=True, error_model="numpy")',
-              f"def forces(keep, U, F, {layout}):",
+    lines += [_jit(), f"def forces(keep, U, F, dt, {LAYOUT}):",
               "    S = U.shape[0]",
               "    Uf, Ff = U.reshape(-1), F.reshape(-1)",
               "    reach = np.abs(shift).max()",
@@ -197,41 +216,110 @@ def source(key: StencilKey) -> str:
               "        e_stored += eb[:k1 - k0].sum()",
               "    if keep:",
               "        stresses(U, lo, hi, shift, gex, gey, gr0, code, bond, par, st, sn, tau)",
-              f"    e_img, _ = grid_forces({key.law!r}, False, False, keep, half, U, F, 0.0, 0, 0, shift, gex, gey, gr0, "
-              "gw, c, code, bond, images, buf, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau)",
+              f"    e_img, _ = {IMAGES.format(law=key.law)}",
               "    return e_stored + e_img, 0.0", "", ""]
-    lines += ['@nb.njit(cache=True, nogil=True, error_model="numpy")',
-              "def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, reacting, f_prev, u_prev, scale, "
-              f"external, rsteps, rec, rsrc, ridx, store, {layout}):",
-              "    kinetic = stored = dissipated = 0.0",
-              "    Ff, Uf, Vf = F.reshape(-1), U.reshape(-1), V.reshape(-1)",
-              "    r_ = 0",
-              "    for step in range(max(n, 1)):",
-              "        now = n > 0 and r_ < rsteps.shape[0] and rsteps[r_] == step",
-              "        keep = store and (n == 0 or now)",
-              "        if now:",
-              "            record_state(r_, rec, rsrc, ridx, Uf, Vf)",
-              "        if n > 0:",
-              "            F[:] = 0.0",
-              f"        stored, dissipated = forces(keep, U, F, {layout})",
-              "        if n == 0:",
-              "            break",
-              "        if now:",
-              "            record_stresses(r_, rec, rsrc, ridx, 0, sn, tau)",
-              "        external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, "
-              "base, factors[step], reacting, f_prev, u_prev, scale, external, stored, dissipated)",
-              "        if now:",
-              "            record_energies(r_, rec, rsrc, ridx, Vf, n0 + step == 0, kinetic, stored, dissipated, external)",
-              "            r_ += 1",
-              "        if bad:",
-              "            return step + 1, external, kinetic, stored, dissipated, scale, bad",
-              "    return n, external, kinetic, stored, dissipated, scale, 0", ""]
-    return "\n".join(lines)
+    return lines
+
+
+def _stateful_body(key: StencilKey) -> list[str]:
+    """The statements of one site k of a law with state: its half offsets unrolled, each bond once."""
+    lines = ["        uxk = Uf[three * k]", "        uyk = Uf[three * k + one]", "        utk = Uf[three * k + two]",
+             "        ck = c[k]", "        ax = 0.0", "        ay = 0.0", "        am = 0.0"]
+    for o in range(len(key.offsets) // 2):
+        exb, eyb, w = _f(key.ex[o]), _f(key.ey[o]), _f(key.w[o])
+        lines += [f"        cd = co{o}[k]",
+                  "        if cd > 0:",
+                  f"            j = k + s{o}",
+                  f"            b = np.uint64(bo{o}[k])",
+                  "            p = np.uint32(cd - 1)",
+                  f"            eps, gam = _strain_small(Uf[three * j] - uxk, Uf[three * j + one] - uyk, "
+                  f"0.5 * (utk + Uf[three * j + two]), {exb}, {eyb}, r{o})",
+                  f"            s_n, s_t = law_stress({key.law!r}, b, p, eps, gam, par, st, dt)",
+                  f"            e_s, e_d = law_energy({key.law!r}, b, p, eps, gam, s_n, s_t, par, st)",
+                  "            if keep:",
+                  "                sn[b] = s_n",
+                  "                tau[b] = s_t",
+                  "            N, Sh = A * s_n, A * s_t",
+                  f"            fx, fy, fm = N * {exb} - Sh * {eyb}, N * {eyb} + Sh * {exb}, half * r{o} * A * s_t",
+                  f"            ki, kj = ck * {w}, c[j] * {w}",
+                  f"            vol = 0.5 * A * r{o} * (ki + kj)",
+                  "            es += e_s * vol",
+                  "            ed += e_d * vol",
+                  "            ax += ki * fx",
+                  "            ay += ki * fy",
+                  "            am += ki * fm",
+                  "            Ff[three * j] -= kj * fx",
+                  "            Ff[three * j + one] -= kj * fy",
+                  "            Ff[three * j + two] += kj * fm"]
+    lines += ["        Ff[three * k] += ax", "        Ff[three * k + one] += ay", "        Ff[three * k + two] += am"]
+    return lines
+
+
+def _stateful(key: StencilKey) -> list[str]:
+    """`sites` (the half stencil: each bond once, the reaction into F_j) and `forces` of a law with state."""
+    pre = ["    three, one, two = np.uint64(3), np.uint64(1), np.uint64(2)", "    es = 0.0", "    ed = 0.0"]
+    for o in range(len(key.offsets) // 2):
+        pre += [f"    s{o} = np.uint64(shift[{o}])", f"    r{o} = gr0[{o}]", f"    co{o} = code[{o}]",
+                f"    bo{o} = bond[{o}]"]
+    return [_jit(key.fastmath), "def sites(Uf, Ff, c, code, bond, k0, k1, shift, gr0, A, par, st, sn, tau, half, dt, "
+            "keep):", *pre,
+            "    for k in range(np.uint64(k0), np.uint64(k1)):      # unsigned: no wrap-around test",
+            *_stateful_body(key),
+            "    return es, ed", "", "",
+            _jit(), f"def forces(keep, U, F, dt, {LAYOUT}):",
+            f"    half = {_f(key.half)}",
+            "    e_s, e_d = sites(U.reshape(-1), F.reshape(-1), c, code, bond, lo, hi, shift, gr0, A, par, st, sn, tau, "
+            "half, dt, keep)",
+            f"    e_img, d_img = {IMAGES.format(law=key.law)}",
+            "    return e_s + e_img, e_d + d_img", "", ""]
+
+
+def _run() -> list[str]:
+    """`run`: the time-step contract of `grid_kernel._grid_kernel`, its forces by the module's `forces`."""
+    return [_jit(), "def run(n, n0, U, V, F, inv_free, mass, dt, dofs, base, factors, reacting, f_prev, u_prev, scale, "
+            f"external, rsteps, rec, rsrc, ridx, store, {LAYOUT}):",
+            "    kinetic = stored = dissipated = 0.0",
+            "    Ff, Uf, Vf = F.reshape(-1), U.reshape(-1), V.reshape(-1)",
+            "    r_ = 0",
+            "    for step in range(max(n, 1)):",
+            "        now = n > 0 and r_ < rsteps.shape[0] and rsteps[r_] == step",
+            "        keep = store and (n == 0 or now)",
+            "        if now:",
+            "            record_state(r_, rec, rsrc, ridx, Uf, Vf)",
+            "        if n > 0:",
+            "            F[:] = 0.0",
+            f"        stored, dissipated = forces(keep, U, F, dt, {LAYOUT})",
+            "        if n == 0:",
+            "            break",
+            "        if now:",
+            "            record_stresses(r_, rec, rsrc, ridx, 0, sn, tau)",
+            "        external, kinetic, scale, bad = finish_step(n0 + step, U, V, F, Ff, Uf, inv_free, mass, dt, dofs, "
+            "base, factors[step], reacting, f_prev, u_prev, scale, external, stored, dissipated)",
+            "        if now:",
+            "            record_energies(r_, rec, rsrc, ridx, Vf, n0 + step == 0, kinetic, stored, dissipated, external)",
+            "            r_ += 1",
+            "        if bad:",
+            "            return step + 1, external, kinetic, stored, dissipated, scale, bad",
+            "    return n, external, kinetic, stored, dissipated, scale, 0", ""]
+
+
+def source(key: StencilKey) -> str:
+    """The module text of the generated kernel for `key`: the site loops and `forces` (one group's force
+    call, the contract of `grid_kernel.grid_forces`) of a law without state (`_stateless`) or with state
+    (`_stateful`), and `run` (the time-step contract of `grid_kernel._grid_kernel`)."""
+    head = ['"""Generated by particle.pm.stencil_gen: do not edit."""', "import numba as nb", "import numpy as np",
+            "from particle.pm.grid_kernel import _strain_small, grid_forces",
+            "from particle.pm.kernels import finish_step, record_energies, record_state, record_stresses",
+            "from particle.pm.laws import law_energy, law_stress", f"BLOCK = {BLOCK}", f"H = {len(key.offsets) // 2}",
+            f"OFFSETS = {key.offsets!r}", "", ""]
+    body = _stateless(key) if get_law(key.law).n_state == 0 else _stateful(key)
+    return "\n".join(head + body + _run())
 
 
 def digest(key: StencilKey) -> str:
-    """Digest of the key, the generator and every source the generated module inlines or calls (the
-    law's stamp: the registry and the law's module)."""
+    """Digest of the key, the generator and every source the generated module inlines or calls: SOURCES
+    and the law's stamp (`particle.core.compiled.compiled_digest`, every compiled module of the package:
+    the law registry, the laws, the softening curves they inline)."""
     h = hashlib.sha1(repr(key).encode())
     for name in SOURCES:
         h.update((HERE / name).read_bytes())

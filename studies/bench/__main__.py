@@ -24,7 +24,7 @@ import pandas as pd
 from particle.core.output import atomic_write_text
 from . import fem as fem_bench
 from .clock import REPEATS, load_average, median, run_child
-from .kernels import KERNELS, MATERIALS, bytes_moved, kernel_rate, stencil_rates, stream_triad
+from .kernels import KERNELS, LARGE, MATERIALS, STATEFUL_SERIES, bytes_moved, kernel_rate, stencil_rates, stream_triad
 from .large import million_steps, recorded_sweep
 from .paths import ROOT
 from .report import _figure, _readme, _write_table, stencil_report, targets_table
@@ -49,9 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "reports" / "performance"))
     ap.add_argument("--reports", default=str(ROOT / "reports"), help="the studies' reports whose recorded run "
                     "times estimate the full sweep")
-    ap.add_argument("--stencil", action="store_true", help="only the per-stencil kernel series (elastic, 1 thread: "
-                    "generated, structured, bond list) on --sizes (default 1e5, 1e6) x --betas, into OUT/stencil*")
+    ap.add_argument("--stencil", action="store_true", help="only the per-stencil kernel series (1 thread: "
+                    "generated, structured, bond list) on --materials x --sizes (default 1e5, 1e6) x --betas, into "
+                    "OUT/stencil*")
     ap.add_argument("--betas", default="1,4", help="comma-separated beta values of --stencil")
+    ap.add_argument("--materials", default="elastic", help="comma-separated block materials of --stencil (elastic, "
+                    "elastoplastic, softening: kernels.MATERIALS)")
     ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
     ap.add_argument("--t1-run", default=None, help=argparse.SUPPRESS)          # one fresh-process T1 run (JSON args)
     args = ap.parse_args(argv)
@@ -62,10 +65,11 @@ def main(argv: list[str] | None = None) -> int:
         a = json.loads(args.t1_run)
         print(json.dumps(t1_run(*a[:4], tuple(a[4]) if len(a) > 4 else ())))
         return 0
+    cli = list(argv if argv is not None else sys.argv[1:])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.stencil:
-        return _stencil(args, out, list(argv if argv is not None else sys.argv[1:]))
+        return _stencil(args, out, cli)
     load_before = load_average()
     git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
     code = git.stdout.strip() or "unknown"
@@ -95,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
                                 / (np.where(df["threads"] > 1, bw2, bw) * 1e9))
     _write_table(df, out / "table")
     _figure(df, out / "throughput.png")
+    stateful = [r for material in STATEFUL_SERIES for n in sizes if n >= LARGE
+                for r in _series(n, 1.0, args.repeats or 7, material)]      # the generated kernels with state
+    if stateful:
+        stencil_report(pd.DataFrame(stateful), triad, out, f"python -m studies.bench {' '.join(cli)}".strip())
     t1 = None if args.no_t1 else t1_timing()
     if t1 is not None:
         print(f"  T1 800 particles with outputs: {t1['total_s']:.3f} s CPU, {t1['total_wall_s']:.3f} s wall "
@@ -121,9 +129,9 @@ def main(argv: list[str] | None = None) -> int:
                             ("equal_accuracy_ratio", ratio)):
             _write_table(frame, out / name)
     sweep = recorded_sweep(Path(args.reports))
-    targets = targets_table(df, t1, big, ratio, sweep, roof)
+    generated = pd.DataFrame([r for r in stateful if r["kernel"] == "generated"]).assign(threads=1)
+    targets = targets_table(pd.concat([df, generated]) if stateful else df, t1, big, ratio, sweep, roof)
     _write_table(targets, out / "targets")
-    cli = list(argv if argv is not None else sys.argv[1:])
     load_after = load_average()
     print(f"load average after the run: {' '.join(load_after)}", file=sys.stderr)
     atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": cli, "load_average_before": load_before,
@@ -141,16 +149,22 @@ def _stencil(args, out: Path, cli: list[str]) -> int:
     triad = stream_triad(args.triad_size)
     sizes = [int(float(v)) for v in args.sizes.split(",")] if args.sizes else [100_000, 1_000_000]
     rows = []
-    for n in sizes:
-        for beta in (float(v) for v in args.betas.split(",")):
-            part = stencil_rates(n, beta, args.repeats or 7)
-            rows += part
-            print(f"  beta {beta:g}, {part[0]['particles']} particles: " + ", ".join(
-                f"{r['kernel']} {r['bond_updates_per_s']:.3g}" for r in part) + " bond updates per CPU-second "
-                f"(load {part[0]['load_before']})", file=sys.stderr)
+    for material in args.materials.split(","):
+        for n in sizes:
+            for beta in (float(v) for v in args.betas.split(",")):
+                rows += _series(n, beta, args.repeats or 7, material)
     stencil_report(pd.DataFrame(rows), triad, out, f"python -m studies.bench {' '.join(cli)}".strip())
     print(f"wrote {out}", file=sys.stderr)
     return 0
+
+
+def _series(n: int, beta: float, repeats: int, material: str) -> list[dict]:
+    """`kernels.stencil_rates` of one block, its rates printed."""
+    part = stencil_rates(n, beta, repeats, material)
+    print(f"  {material}, beta {beta:g}, {part[0]['particles']} particles: " + ", ".join(
+        f"{r['kernel']} {r['bond_updates_per_s']:.3g}" for r in part) + " bond updates per CPU-second "
+        f"(load {part[0]['load_before']})", file=sys.stderr)
+    return part
 
 
 if __name__ == "__main__":

@@ -69,6 +69,7 @@ def block(n_particles: int, material: str, beta: float | None = None) -> dict:
 
 KERNELS = ("structured", "bond_list")
 STENCIL_KERNELS = ("generated", "structured", "bond_list")     # the series of `stencil_rates`
+STATEFUL_SERIES = ("elastoplastic",)      # the laws with state whose generated kernel the full run times (beta = 1)
 
 
 def layout_bytes(model) -> dict[str, float]:
@@ -105,19 +106,26 @@ def _stretched(model, material: str) -> np.ndarray:
 
 def generated_bytes(model) -> float:
     """DRAM traffic model of the generated kernel per bond [B] (a call without stored stresses): U read
-    (24 B a site), F read and written (48), c and the site mask read (16); the energy row stays in L1."""
-    return 88.0 * model.particles.n / max(model.bonds.n, 1)
+    (24 B a site), F read and written (48) and c read (8); a law without state: the site mask read (8; the
+    energy row stays in L1); a law with state: per half-stencil slot its code and bond index (5 B), and
+    the state read and written back."""
+    g, n = model.groups[0], model.particles.n
+    if not g.law.n_state:
+        return 88.0 * n / max(model.bonds.n, 1)
+    return (80.0 * n + 5.0 * model.grid.half * n + 2.0 * g.st.nbytes) / max(model.bonds.n, 1)
 
 
-def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS) -> list[dict]:
-    """One elastic force call without stored stresses (the steps that record nothing), on one thread, by
-    each kernel of STENCIL_KERNELS on the same model and field, called in turn (`interleaved`: a drift
-    of the machine's load reaches every kernel alike) after one untimed round (compilation, first
-    touch); per kernel the medians over `repeats` rounds of thread CPU time and wall time, the rates
-    in bond updates per CPU-second and per wall second, the bytes-moved model and the load average
-    before and after."""
-    model = build_model(parse_scene(block(n_particles, "elastic", beta)))
-    U = _stretched(model, "elastic")
+def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS, material: str = "elastic") -> list[dict]:
+    """One force call without stored stresses (the steps that record nothing) of a block of `material`,
+    on one thread, by each kernel of STENCIL_KERNELS on the same model and field, called in turn
+    (`interleaved`: a drift of the machine's load reaches every kernel alike) after one untimed round
+    (compilation, first touch); a law with state starts every call from the virgin state (reset before
+    the call, outside the timing: every call yields where the field strains past the yield or the
+    peak). Per kernel the medians over `repeats` rounds of thread CPU time and wall time, the rates in
+    bond updates per CPU-second and per wall second, the bytes-moved model and the load average before
+    and after."""
+    model = build_model(parse_scene(block(n_particles, material, beta)))
+    U = _stretched(model, material)
     F = np.zeros_like(U)
     g = model.groups[0]
     idle = idle_step_args(F, 0.0)
@@ -133,6 +141,7 @@ def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS) -> list
     def timed(kind: str) -> tuple[float, float]:
         run, args = calls[kind]
         F.fill(0.0)
+        g.st.fill(0.0)
         t, cpu = time.perf_counter(), time.thread_time()
         run(0, 0, U, *idle, *args, model.area, g.par, g.st, g.sn, g.tau)
         return time.perf_counter() - t, time.thread_time() - cpu
@@ -144,8 +153,9 @@ def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS) -> list
     rows = []
     for kind, v in times.items():
         wall, cpu = median([w for w, _ in v]), median([c for _, c in v])
-        rows.append({"kernel": kind, "beta": beta, "offsets": offsets, "particles": model.particles.n,
-                     "bonds": model.bonds.n, "repeats": len(v), "us_per_call": 1e6 * cpu, "us_per_call_wall": 1e6 * wall,
+        rows.append({"kernel": kind, "material": material, "beta": beta, "offsets": offsets,
+                     "particles": model.particles.n, "bonds": model.bonds.n, "repeats": len(v),
+                     "us_per_call": 1e6 * cpu, "us_per_call_wall": 1e6 * wall,
                      "bond_updates_per_s": model.bonds.n / cpu, "bond_updates_per_wall_s": model.bonds.n / wall,
                      "bytes_moved_per_bond": traffic[kind], "load_before": " ".join(before),
                      "load_after": " ".join(after)})

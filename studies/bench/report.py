@@ -13,6 +13,7 @@ from .t1 import equal_accuracy_speedup
 TARGETS = {      # issue 27's targets: (measure, target, comparison); target None: reported, no target
     "elastic_rate": ("elastic kernel, beta = 1, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 3.5e8, ">="),
     "plastic_rate": ("elasto-plastic kernel, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 1.2e8, ">="),
+    "concrete_rate": ("softening concrete kernel, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 8e7, ">="),
     "elastic_bytes": ("bytes per bond, elastic (model data) [B]", 16.0, "<="),
     "two_threads": ("two threads against one, elastic, >= 1e5 particles [x, wall time]", 1.3, ">="),
     "t1_warm": ("T1 800 particles, 40 ms, every output file, warm process [s CPU]", 0.15, "<="),
@@ -49,7 +50,8 @@ def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd
     for kernel, g in large.groupby("kernel", sort=False):
         one = g[g["threads"] == 1]
         n = f"{int(g['particles'].max())}"
-        for key, mat in (("elastic_rate", "elastic"), ("plastic_rate", "elastoplastic")):
+        for key, mat in (("elastic_rate", "elastic"), ("plastic_rate", "elastoplastic"),
+                         ("concrete_rate", "softening")):
             v = one.loc[one["material"] == mat, ["bond_updates_per_s", "bond_updates_per_wall_s"]]
             if len(v):
                 add(key, float(v["bond_updates_per_s"].min()), kernel, n, float(v["bond_updates_per_wall_s"].min()))
@@ -76,7 +78,8 @@ def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd
     return pd.DataFrame(rows)
 
 
-STENCIL_TARGETS = {1.0: 3.5e8, 4.0: 4.5e8}     # issue 27 item 2: elastic, 1 thread, CPU time [bond updates/s]
+STENCIL_TARGETS = {("elastic", 1.0): 3.5e8, ("elastic", 4.0): 4.5e8,     # issue 27 items 2 and 3: 1 thread, CPU time
+                   ("elastoplastic", 1.0): 1.2e8, ("softening", 1.0): 8e7}   # [bond updates/s] (the issue's beta = 1)
 
 
 def stencil_report(df: pd.DataFrame, triad: dict, out: Path, command: str) -> pd.DataFrame:
@@ -86,28 +89,32 @@ def stencil_report(df: pd.DataFrame, triad: dict, out: Path, command: str) -> pd
     df = df.copy()
     bw = triad[1]["cpu_GBps"]
     df["bandwidth_fraction"] = df["bond_updates_per_s"] * df["bytes_moved_per_bond"] / (bw * 1e9)
-    df["target"] = [STENCIL_TARGETS.get(b, np.nan) if k == "generated" else np.nan
-                    for k, b in zip(df["kernel"], df["beta"])]
+    df["target"] = [STENCIL_TARGETS.get((m, b), np.nan) if k == "generated" else np.nan
+                    for k, m, b in zip(df["kernel"], df["material"], df["beta"])]
     df["met"] = [("yes" if r >= t else "no") if t == t else "-" for r, t in zip(df["bond_updates_per_s"], df["target"])]
     _write_table(df, out / "stencil")
-    gen = df[df["kernel"] == "generated"].set_index(["beta", "particles"])
-    old = df[df["kernel"] == "structured"].set_index(["beta", "particles"])["bond_updates_per_s"]
-    gain = (gen["bond_updates_per_s"] / old).min(), (gen["bond_updates_per_s"] / old).max()
+    keys = ["material", "beta", "particles"]
+    gen = df[df["kernel"] == "generated"].set_index(keys)
+    ratio = {k: gen["bond_updates_per_s"] / df[df["kernel"] == k].set_index(keys)["bond_updates_per_s"]
+             for k in ("structured", "bond_list")}
+    rates = "; ".join(f"{m} {g['bond_updates_per_s'].min():.3g} to {g['bond_updates_per_s'].max():.3g}"
+                      for m, g in gen.groupby(level="material", sort=False))
     met = int((gen["met"] == "yes").sum())
     loads = sorted(set(df["load_before"]) | set(df["load_after"]))
-    text = ["# Generated per-stencil kernels (elastic, 1 thread)", "",
-            f"The generated kernel ran {gain[0]:.2f} to {gain[1]:.2f} times the structured kernel's rate in CPU time "
-            f"({gen['bond_updates_per_s'].min():.3g} to {gen['bond_updates_per_s'].max():.3g} bond updates per "
-            f"CPU-second) and met {met} of its {len(gen)} targets. The machine was loaded (load averages "
-            f"{', '.join(loads)} on 2 cores): CPU times are inflated by the shared caches and memory, wall times "
-            "more so.", "",
+    text = ["# Generated per-stencil kernels (1 thread)", "",
+            f"The generated kernel ran {ratio['structured'].min():.2f} to {ratio['structured'].max():.2f} times the "
+            f"structured kernel's rate and {ratio['bond_list'].min():.2f} to {ratio['bond_list'].max():.2f} times the "
+            f"bond list's in CPU time ({rates} bond updates per CPU-second) and met {met} of its "
+            f"{int(gen['target'].notna().sum())} targets. The machine was loaded (load averages {', '.join(loads)} "
+            "on 2 cores): CPU times are inflated by the shared caches and memory, wall times more so.", "",
             f"`{command}`; STREAM triad {bw:.2f} GB/s per CPU-second on 1 thread "
-            f"({triad[1]['wall_GBps']:.2f} GB/s wall). Medians over the interleaved rounds of each row.", "",
-            "| kernel | beta | offsets | particles | bonds | bond updates per CPU-s | per wall s | B moved/bond | "
-            "bandwidth share | target | met |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+            f"({triad[1]['wall_GBps']:.2f} GB/s wall). Medians over the interleaved rounds of each row; a law with "
+            "state starts every call from its virgin state.", "",
+            "| kernel | material | beta | offsets | particles | bonds | bond updates per CPU-s | per wall s | "
+            "B moved/bond | bandwidth share | target | met |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in df.to_dict("records"):
-        text.append(f"| {r['kernel']} | {r['beta']:g} | {r['offsets']} | {r['particles']} | {r['bonds']} | "
-                    f"{r['bond_updates_per_s']:.3g} | {r['bond_updates_per_wall_s']:.3g} | "
+        text.append(f"| {r['kernel']} | {r['material']} | {r['beta']:g} | {r['offsets']} | {r['particles']} | "
+                    f"{r['bonds']} | {r['bond_updates_per_s']:.3g} | {r['bond_updates_per_wall_s']:.3g} | "
                     f"{r['bytes_moved_per_bond']:.1f} | {r['bandwidth_fraction']:.2f} | "
                     f"{'' if r['target'] != r['target'] else format(r['target'], '.3g')} | {r['met']} |")
     atomic_write_text(out / "stencil_README.md", "\n".join(text) + "\n")
