@@ -56,9 +56,12 @@ def test_the_generated_kernel_applies_to_the_elastic_and_the_plastic_shipped_sce
 
 STRETCH = 10.0              # the field's scale on laws with state: strains up to ~1e-2, past the yield strain
 RANDOM = 4                  # random scenes: each new stencil and weight compiles its own module (10-45 s)
-RANDOM_STATEFUL = 2         # of which with state (elasto-plastic, yield strain 5e-4)
-PLASTIC_ROUNDS = 100       # T2: 1000 steps (the first yield comes before; `test_whole_runs...` checks it)
-PLASTIC = {"model": "elastoplastic", "E": 2e11, "nu": 0.3, "density": 7850.0, "yield_stress": 1e8}
+PLASTIC_ROUNDS = 100        # T2: 1000 steps (the first yield comes before; `test_whole_runs...` checks it)
+CONCRETE_ROUNDS = 800       # T3: 8000 steps (the middle section cracks before; checked likewise)
+PLASTIC = {"model": "elastoplastic", "E": 2e11, "nu": 0.3, "density": 7850.0, "yield_stress": 1e8}   # yield strain 5e-4
+CONCRETE = {"model": "concrete", "E": 2e10, "nu": 0.2, "density": 2500.0, "tensile_strength": 2e6,   # T3's, with
+            "compressive_strength": 2e7, "fracture_energy": 100.0, "softening": "bilinear", "cohesion": 4e6,
+            "friction_angle": 30.0, "residual_cohesion": 1e6}   # cracking at 1e-4, a Mohr-Coulomb shear limit
 
 
 def _random_scene(seed: int, material: dict | None = None) -> dict:
@@ -96,9 +99,9 @@ def test_generated_kernel_gives_the_bond_list_forces_on_random_scenes(seed):
 
 @pytest.mark.slow          # each stencil compiles its own module of the law (10-60 s on a loaded machine)
 @pytest.mark.verification
-@pytest.mark.parametrize("seed", range(RANDOM_STATEFUL))
-def test_generated_kernel_with_state_gives_the_bond_list_forces_and_state_on_random_scenes(seed):
-    model = build_model(parse_scene(_random_scene(seed, PLASTIC)))
+@pytest.mark.parametrize("seed, material", [(0, PLASTIC), (1, PLASTIC), (2, CONCRETE)])
+def test_generated_kernel_with_state_gives_the_bond_list_forces_and_state_on_random_scenes(seed, material):
+    model = build_model(parse_scene(_random_scene(seed, material)))
     assert len(model.groups[0].par) == 2              # the weaken line's rows: the slot code picks the row
     _compare_with_bond_list(model, _field(model, seed) * STRETCH)
 
@@ -125,13 +128,14 @@ def test_exact_generated_kernel_equals_the_structured_kernel_bit_for_bit(seed):
 
 
 @pytest.mark.verification
-@pytest.mark.parametrize("scene_file, overrides, rounds", [("steel_beam_elastic.toml", (), 30),
-                                                           ("steel_beam_striker.toml", (), 30),
-                                                           ("tension_plate.toml", ("solver.elastic=true",), 30),
-                                                           ("steel_beam_plastic.toml", (), PLASTIC_ROUNDS)])
-def test_whole_runs_of_t1_t2_and_t3_agree_with_the_bond_list_path(scene_file, overrides, rounds):
+@pytest.mark.parametrize("scene_file, overrides, rounds, past", [
+    ("steel_beam_elastic.toml", (), 30, None), ("steel_beam_striker.toml", (), 30, None),
+    ("tension_plate.toml", ("solver.elastic=true",), 30, None),
+    ("steel_beam_plastic.toml", (), PLASTIC_ROUNDS, ("dissipated", 0.0)),          # past first yield
+    ("tension_plate.toml", (), CONCRETE_ROUNDS, ("max_tensile_strain", 1e-4))])    # past ft / E: cracked
+def test_whole_runs_of_t1_t2_and_t3_agree_with_the_bond_list_path(scene_file, overrides, rounds, past):
     # rounds x 10 steps, a record with stored stresses every 10 (compiled runs and the Python step); T3's
-    # elastic analysis and T1 run the generated kernel without state, T2 the one with state (past first yield)
+    # elastic analysis and T1 run the generated kernel without state, T2 and T3 the one with state
     out = {}
     for kind in ("auto", "bond_list"):
         *values, ran, state = run_of_steps(load_scene(SCENES / scene_file, list(overrides)), kind, rounds)
@@ -143,7 +147,8 @@ def test_whole_runs_of_t1_t2_and_t3_agree_with_the_bond_list_path(scene_file, ov
     assert stg.keys() == stb.keys()
     for name in stb:
         assert rel(stg[name], stb[name]) <= 1e-11, name
-    assert "dissipated" not in stb or np.count_nonzero(stb["dissipated"]) > 0     # T2 yielded within the run
+    if past is not None:                            # the run reached the law's inelastic branch
+        assert stb[past[0]].max() > past[1], past
 
 
 def test_the_model_records_which_kernel_runs_and_why_the_generated_one_does_not():
