@@ -75,23 +75,28 @@ STATEFUL_SERIES = ("elastoplastic", "softening")      # the laws with state whos
 def layout_bytes(model) -> dict[str, float]:
     """Bytes per bond of the kernel in use (`model.kernel`) for one step without stored stresses:
     `model` = model data read (bond-list arrays, or slot codes, bond indices where a law has state,
-    per-site c and per-offset constants), `state` = spring state read and written back, `scratch` =
-    written and read again in the step (the structured two-pass force buffer, the bond list's
-    cross-chunk scatter buffer; for a step without stored stresses), `particle` = U read and F read and written (72 B a particle; the
-    structured gather form also copies U into rows, +48 B), all over the bonds of the model."""
+    per-site c and per-offset constants; the generated kernels: c and the site mask, or with state per
+    half-stencil slot its code and bond index, 5 B), `state` = spring state read and written back,
+    `scratch` = written and read again in the step (the structured two-pass force buffer, the bond
+    list's cross-chunk scatter buffer; for a step without stored stresses), `particle` = U read and F
+    read and written (72 B a particle; the structured gather form also copies U into rows, +48 B), all
+    over the bonds of the model."""
     nb_ = max(model.bonds.n, 1)
     n = model.particles.n
     state = sum(g.st.nbytes for g in model.groups)
-    if model.kernel == "structured":
+    scratch = 0.0
+    particle = 72.0 * n
+    if model.kernel == "generated":
+        data = sum(8.0 * n + (5.0 * model.grid.half * n if g.law.n_state else 8.0 * n) for g in model.groups)
+    elif model.kernel == "structured":
         from particle.pm.grid import model_bytes_per_bond
         data = sum(model_bytes_per_bond(model.grid, gg, g.n, g.law.n_state) * g.n
                    for g, gg in zip(model.groups, model.grid_groups))
         scratch = sum(24.0 * model.grid.half * model.grid.sites for g in model.groups if g.law.n_state)
-        particle = (72.0 + (48.0 if any(g.law.n_state == 0 for g in model.groups) else 0.0)) * n
+        particle += (48.0 if any(g.law.n_state == 0 for g in model.groups) else 0.0) * n
     else:
         data = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes for g in model.groups)
         scratch = sum(g.cross.nbytes for g in model.groups)
-        particle = 72.0 * n
     return {"model": data / nb_, "state": state / nb_, "scratch": scratch / nb_, "particle": particle / nb_}
 
 
@@ -102,17 +107,6 @@ def _stretched(model, material: str) -> np.ndarray:
     U[:, 1] = {"elastic": 1e-4, "elastoplastic": 3e-3, "softening": 3e-4}[material] * (x[:, 1] - x[:, 1].min())
     U[:, 0] = 1e-5 * np.sin(x[:, 0] * 300.0)
     return U
-
-
-def generated_bytes(model) -> float:
-    """DRAM traffic model of the generated kernel per bond [B] (a call without stored stresses): U read
-    (24 B a site), F read and written (48) and c read (8); a law without state: the site mask read (8; the
-    energy row stays in L1); a law with state: per half-stencil slot its code and bond index (5 B), and
-    the state read and written back."""
-    g, n = model.groups[0], model.particles.n
-    if not g.law.n_state:
-        return 88.0 * n / max(model.bonds.n, 1)
-    return (80.0 * n + 5.0 * model.grid.half * n + 2.0 * g.st.nbytes) / max(model.bonds.n, 1)
 
 
 def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS, material: str = "elastic") -> list[dict]:
@@ -136,7 +130,7 @@ def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS, materia
         run, args = model.force_kernel(0, g, False, False)
         calls[kind] = (run, args)
         offsets = len(model.grid.shift) if model.grid is not None else offsets
-        traffic[kind] = generated_bytes(model) if kind == "generated" else _moved(**layout_bytes(model))
+        traffic[kind] = _moved(**layout_bytes(model))
 
     def timed(kind: str) -> tuple[float, float]:
         run, args = calls[kind]
