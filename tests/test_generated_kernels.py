@@ -57,6 +57,9 @@ def test_the_generated_kernel_applies_to_the_elastic_and_the_plastic_shipped_sce
 STRETCH = 10.0              # the field's scale on laws with state: strains up to ~1e-2, past the yield strain
 RANDOM = 4                  # random scenes: each new stencil and weight compiles its own module (10-45 s)
 PLASTIC_ROUNDS = 100        # T2: 1000 steps (the first yield comes before; `test_whole_runs...` checks it)
+HARDENING = ("materials.steel.hardening_modulus=2e9", "materials.steel.yield_stress=2e8")  # T2 hardening (yields
+# within PLASTIC_ROUNDS); with Cowper-Symonds rate dependence see `test_..._rate_dependent_law...`
+RATE = ('materials.steel.rate.kind="cowper_symonds"', "materials.steel.rate.D=40.4", "materials.steel.rate.q=5")
 CONCRETE_ROUNDS = 800       # T3: 8000 steps (the middle section cracks before; checked likewise)
 PLASTIC = {"model": "elastoplastic", "E": 2e11, "nu": 0.3, "density": 7850.0, "yield_stress": 1e8}   # yield strain 5e-4
 CONCRETE = {"model": "concrete", "E": 2e10, "nu": 0.2, "density": 2500.0, "tensile_strength": 2e6,   # T3's, with
@@ -132,10 +135,12 @@ def test_exact_generated_kernel_equals_the_structured_kernel_bit_for_bit(seed):
     ("steel_beam_elastic.toml", (), 30, None), ("steel_beam_striker.toml", (), 30, None),
     ("tension_plate.toml", ("solver.elastic=true",), 30, None),
     ("steel_beam_plastic.toml", (), PLASTIC_ROUNDS, ("dissipated", 0.0)),          # past first yield
+    ("steel_beam_plastic.toml", HARDENING, PLASTIC_ROUNDS, ("dissipated", 0.0)),   # linear hardening
     ("tension_plate.toml", (), CONCRETE_ROUNDS, ("max_tensile_strain", 1e-4))])    # past ft / E: cracked
 def test_whole_runs_of_t1_t2_and_t3_agree_with_the_bond_list_path(scene_file, overrides, rounds, past):
     # rounds x 10 steps, a record with stored stresses every 10 (compiled runs and the Python step); T3's
-    # elastic analysis and T1 run the generated kernel without state, T2 and T3 the one with state
+    # elastic analysis and T1 run the generated kernel without state, T2 (perfectly plastic, and with
+    # linear hardening) and T3 the one with state
     out = {}
     for kind in ("auto", "bond_list"):
         *values, ran, state = run_of_steps(load_scene(SCENES / scene_file, list(overrides)), kind, rounds)
@@ -149,6 +154,32 @@ def test_whole_runs_of_t1_t2_and_t3_agree_with_the_bond_list_path(scene_file, ov
         assert rel(stg[name], stb[name]) <= 1e-11, name
     if past is not None:                            # the run reached the law's inelastic branch
         assert stb[past[0]].max() > past[1], past
+
+
+@pytest.mark.verification
+def test_generated_kernel_with_a_rate_dependent_law_gives_the_bond_list_state_over_two_steps():
+    # the hardening law with Cowper-Symonds rate dependence reads dt (the strain rate over the step): two
+    # force calls with dt > 0 from the virgin state, the second one yielding at the rate from the first.
+    # (A whole run cannot be compared to 1e-11 with it: the factor 1 + (rate / D)^(1/q) has an infinite
+    # slope at rate 0, so round-off in the strain of a spring at rest, 1e-25, becomes 1e-5 in its yield
+    # stress; the structured kernel and the bond list differ by 1.6 % in U after 1000 steps of T2 so.)
+    model = build_model(load_scene(SCENES / "steel_beam_plastic.toml", [*HARDENING, *RATE]))
+    assert model.kernel == "generated" and model.groups[0].law.name == "elastoplastic_hardening"
+    U = _field(model) * STRETCH
+    dt = 1e-6
+    out = {}
+    for kind in ("generated", "bond_list"):
+        model.use_kernel(kind)
+        g = model.groups[0]
+        g.st[...] = 0.0
+        model.internal_forces(0.5 * U, np.zeros_like(U), dt=dt)
+        F = np.zeros_like(U)
+        energy = model.internal_forces(U, F, dt=dt)
+        out[model.kernel] = F, energy, g.st.copy(), g.sn.copy()
+    (Fg, eg, stg, sng), (Fb, eb, stb, snb) = out["generated"], out["bond_list"]
+    assert np.count_nonzero(stb[:, 0]) > 0 and np.any(stb[:, 4] != 0.0)     # yielded; the last strain kept
+    assert rel(Fg, Fb) <= 1e-12 and rel(stg, stb) <= 1e-12 and rel(sng, snb) <= 1e-12
+    assert eg == pytest.approx(eb, rel=1e-12)
 
 
 def test_the_model_records_which_kernel_runs_and_why_the_generated_one_does_not():

@@ -60,7 +60,7 @@ from .laws import get as get_law
 from .multistep import load_generated
 
 MAX_OFFSETS = 64        # offsets a one-word site mask holds (beta = 4 has 48)
-STATEFUL = ("elastoplastic", "composite", "elastoplastic_hardening", "concrete")    # laws with state the half-stencil
+STATEFUL = ("elastoplastic", "elastoplastic_hardening", "concrete")    # laws with state the half-stencil
                                                                         # kernel runs (tested against the bond list)
 SOURCES = ("stencil_gen.py", "kernels.py", "grid_kernel.py", "grid.py")     # what a generated kernel is built from
 HERE = Path(__file__).parent
