@@ -52,7 +52,7 @@ def test_structured_kernel_gives_the_bond_list_forces_energies_and_state_on_ever
     model = build_model(load_scene(SCENES / scene_file))
     stateless = all(g.law.name == "elastic" for g in model.groups)
     one_stateful = len(model.groups) == 1 and model.groups[0].law.name in stencil_gen.STATEFUL
-    assert model.choices["kernel"] == ("generated" if stateless or one_stateful else "bond_list")   # the default ("auto")
+    assert model.choices["kernel"] == ("generated" if stateless or one_stateful else "bond_list")     # "auto"
     assert stateless or one_stateful or "has state" in model.choices["kernel_fallback_reason"]
     x = model.particles.x
     U = np.column_stack([2e-4 * np.sin(7.0 * x[:, 0]) * x[:, 1], 1e-4 * np.cos(5.0 * x[:, 0] + 3.0 * x[:, 1]),

@@ -268,8 +268,8 @@ def _stateful(key: StencilKey) -> list[str]:
             "    return es, ed", "", "",
             _jit(), f"def forces(keep, U, F, dt, {LAYOUT}):",
             f"    half = {_f(key.half)}",
-            "    e_s, e_d = sites(U.reshape(-1), F.reshape(-1), c, code, bond, lo, hi, shift, gr0, A, par, st, sn, tau, "
-            "half, dt, keep)",
+            "    e_s, e_d = sites(U.reshape(-1), F.reshape(-1), c, code, bond, lo, hi, shift, gr0, A, par, st, sn, "
+            "tau, half, dt, keep)",
             f"    e_img, d_img = {IMAGES.format(law=key.law)}",
             "    return e_s + e_img, e_d + d_img", "", ""]
 

@@ -69,7 +69,7 @@ def block(n_particles: int, material: str, beta: float | None = None) -> dict:
 
 KERNELS = ("structured", "bond_list")
 STENCIL_KERNELS = ("generated", "structured", "bond_list")     # the series of `stencil_rates`
-STATEFUL_SERIES = ("elastoplastic", "softening")      # the laws with state whose generated kernel the full run times (beta = 1)
+STATEFUL_SERIES = ("elastoplastic", "softening")     # laws with state whose generated kernel the full run times
 
 
 def layout_bytes(model) -> dict[str, float]:
