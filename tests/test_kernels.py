@@ -152,3 +152,18 @@ def test_the_load_factors_of_a_compiled_run_equal_the_scalar_history_bit_for_bit
     t = np.concatenate([np.arange(2000) * 3.0000001e-6, near, np.nextafter(near, -1.0), np.nextafter(near, 1.0),
                         [-1e-4, 1.0]])
     assert np.array_equal(h.at(t), np.array([h(float(x)) for x in t]))
+
+
+def test_benchmark_stencil_series_of_a_law_with_state_on_a_small_block(tmp_path):
+    # the generated half-stencil kernel beside the structured two-pass form and the bond list, one thread,
+    # every call from the virgin state; its target in the report (issue 27 item 3: elasto-plastic >= 1.2e8)
+    import pandas as pd
+
+    from studies.bench.kernels import stencil_rates
+    from studies.bench.report import stencil_report
+    rows = stencil_rates(900, 1.0, 5, "elastoplastic")
+    assert [r["kernel"] for r in rows] == ["generated", "structured", "bond_list"]
+    assert all(r["material"] == "elastoplastic" and r["repeats"] == 5 and r["bond_updates_per_s"] > 0 for r in rows)
+    assert rows[0]["bytes_moved_per_bond"] < rows[2]["bytes_moved_per_bond"]
+    df = stencil_report(pd.DataFrame(rows), {1: {"cpu_GBps": 10.0, "wall_GBps": 5.0}}, tmp_path, "bench")
+    assert df["target"].tolist()[0] == 1.2e8 and df["met"].tolist()[1:] == ["-", "-"]

@@ -69,28 +69,34 @@ def block(n_particles: int, material: str, beta: float | None = None) -> dict:
 
 KERNELS = ("structured", "bond_list")
 STENCIL_KERNELS = ("generated", "structured", "bond_list")     # the series of `stencil_rates`
+STATEFUL_SERIES = ("elastoplastic", "softening")     # laws with state whose generated kernel the full run times
 
 
 def layout_bytes(model) -> dict[str, float]:
     """Bytes per bond of the kernel in use (`model.kernel`) for one step without stored stresses:
     `model` = model data read (bond-list arrays, or slot codes, bond indices where a law has state,
-    per-site c and per-offset constants), `state` = spring state read and written back, `scratch` =
-    written and read again in the step (the structured two-pass force buffer, the bond list's
-    cross-chunk scatter buffer; for a step without stored stresses), `particle` = U read and F read and written (72 B a particle; the
-    structured gather form also copies U into rows, +48 B), all over the bonds of the model."""
+    per-site c and per-offset constants; the generated kernels: c and the site mask, or with state per
+    half-stencil slot its code and bond index, 5 B), `state` = spring state read and written back,
+    `scratch` = written and read again in the step (the structured two-pass force buffer, the bond
+    list's cross-chunk scatter buffer; for a step without stored stresses), `particle` = U read and F
+    read and written (72 B a particle; the structured gather form also copies U into rows, +48 B), all
+    over the bonds of the model."""
     nb_ = max(model.bonds.n, 1)
     n = model.particles.n
     state = sum(g.st.nbytes for g in model.groups)
-    if model.kernel == "structured":
+    scratch = 0.0
+    particle = 72.0 * n
+    if model.kernel == "generated":
+        data = sum(8.0 * n + (5.0 * model.grid.half * n if g.law.n_state else 8.0 * n) for g in model.groups)
+    elif model.kernel == "structured":
         from particle.pm.grid import model_bytes_per_bond
         data = sum(model_bytes_per_bond(model.grid, gg, g.n, g.law.n_state) * g.n
                    for g, gg in zip(model.groups, model.grid_groups))
         scratch = sum(24.0 * model.grid.half * model.grid.sites for g in model.groups if g.law.n_state)
-        particle = (72.0 + (48.0 if any(g.law.n_state == 0 for g in model.groups) else 0.0)) * n
+        particle += (48.0 if any(g.law.n_state == 0 for g in model.groups) else 0.0) * n
     else:
         data = sum(sum(a.nbytes for a in g.arrays.values()) + g.par.nbytes for g in model.groups)
         scratch = sum(g.cross.nbytes for g in model.groups)
-        particle = 72.0 * n
     return {"model": data / nb_, "state": state / nb_, "scratch": scratch / nb_, "particle": particle / nb_}
 
 
@@ -103,21 +109,17 @@ def _stretched(model, material: str) -> np.ndarray:
     return U
 
 
-def generated_bytes(model) -> float:
-    """DRAM traffic model of the generated kernel per bond [B] (a call without stored stresses): U read
-    (24 B a site), F read and written (48), c and the site mask read (16); the energy row stays in L1."""
-    return 88.0 * model.particles.n / max(model.bonds.n, 1)
-
-
-def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS) -> list[dict]:
-    """One elastic force call without stored stresses (the steps that record nothing), on one thread, by
-    each kernel of STENCIL_KERNELS on the same model and field, called in turn (`interleaved`: a drift
-    of the machine's load reaches every kernel alike) after one untimed round (compilation, first
-    touch); per kernel the medians over `repeats` rounds of thread CPU time and wall time, the rates
-    in bond updates per CPU-second and per wall second, the bytes-moved model and the load average
-    before and after."""
-    model = build_model(parse_scene(block(n_particles, "elastic", beta)))
-    U = _stretched(model, "elastic")
+def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS, material: str = "elastic") -> list[dict]:
+    """One force call without stored stresses (the steps that record nothing) of a block of `material`,
+    on one thread, by each kernel of STENCIL_KERNELS on the same model and field, called in turn
+    (`interleaved`: a drift of the machine's load reaches every kernel alike) after one untimed round
+    (compilation, first touch); a law with state starts every call from the virgin state (reset before
+    the call, outside the timing: every call yields where the field strains past the yield or the
+    peak). Per kernel the medians over `repeats` rounds of thread CPU time and wall time, the rates in
+    bond updates per CPU-second and per wall second, the bytes-moved model and the load average before
+    and after."""
+    model = build_model(parse_scene(block(n_particles, material, beta)))
+    U = _stretched(model, material)
     F = np.zeros_like(U)
     g = model.groups[0]
     idle = idle_step_args(F, 0.0)
@@ -128,11 +130,12 @@ def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS) -> list
         run, args = model.force_kernel(0, g, False, False)
         calls[kind] = (run, args)
         offsets = len(model.grid.shift) if model.grid is not None else offsets
-        traffic[kind] = generated_bytes(model) if kind == "generated" else _moved(**layout_bytes(model))
+        traffic[kind] = _moved(**layout_bytes(model))
 
     def timed(kind: str) -> tuple[float, float]:
         run, args = calls[kind]
         F.fill(0.0)
+        g.st.fill(0.0)
         t, cpu = time.perf_counter(), time.thread_time()
         run(0, 0, U, *idle, *args, model.area, g.par, g.st, g.sn, g.tau)
         return time.perf_counter() - t, time.thread_time() - cpu
@@ -144,8 +147,9 @@ def stencil_rates(n_particles: int, beta: float, repeats: int = REPEATS) -> list
     rows = []
     for kind, v in times.items():
         wall, cpu = median([w for w, _ in v]), median([c for _, c in v])
-        rows.append({"kernel": kind, "beta": beta, "offsets": offsets, "particles": model.particles.n,
-                     "bonds": model.bonds.n, "repeats": len(v), "us_per_call": 1e6 * cpu, "us_per_call_wall": 1e6 * wall,
+        rows.append({"kernel": kind, "material": material, "beta": beta, "offsets": offsets,
+                     "particles": model.particles.n, "bonds": model.bonds.n, "repeats": len(v),
+                     "us_per_call": 1e6 * cpu, "us_per_call_wall": 1e6 * wall,
                      "bond_updates_per_s": model.bonds.n / cpu, "bond_updates_per_wall_s": model.bonds.n / wall,
                      "bytes_moved_per_bond": traffic[kind], "load_before": " ".join(before),
                      "load_after": " ".join(after)})
