@@ -11,8 +11,18 @@ du = dt v_(n+1/2), u += du. Every sum that feeds the motion runs in the Python s
 products, `plasticity.voigt_product`, the elementwise updates), so u, v, sigma and the records of them are
 equal bit for bit; the energies differ by the order of BLAS's dot products (1e-16 relative).
 
-What compiles is decided from the model before the loop (`python_reason`): the crack band (concrete),
-Cowper-Symonds rate dependence, moving supports and rigid bodies keep the Python step.
+The crack band of a 2-D mesh (`damage.update`, `crack_band`): sbar = eps D, the band's weighted sums
+of sbar (the element's, and each line of points across the band, the pairs' summed over both elements),
+the normal axis, kappa, the damage by the law's compiled curve (`damage.damage_of`, which the Python step
+calls too), sigma = (1 - d) sbar and the dissipation; then the compressive-strength stop of
+`solve.compression_limit` (the step is not done, as there; its message made in Python). Moving supports:
+their held DOFs' v, vh and u from the ramp's factors of each step, computed before the call
+(`motion_factors`, as `boundary.Motion`). Every sum in the order of the Python step's, so the motion,
+kappa and damage are equal bit for bit.
+
+What compiles is decided from the model before the loop (`python_reason`): the crack band of a 3-D
+mesh (its band normal from an eigenvector), Cowper-Symonds rate dependence and rigid bodies keep the
+Python step.
 """
 from __future__ import annotations
 
@@ -22,7 +32,11 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-ELASTIC, PERFECT, HARDENING = 0, 1, 2        # law codes of a group (`group_tables`)
+from particle.core.ramp import ramp, ramp_integral
+from .damage import damage_of
+
+ELASTIC, PERFECT, HARDENING, DAMAGE = 0, 1, 2, 3        # law codes of a group (`group_tables`)
+NON_FINITE, CRUSHED = 1, 2                              # why `advance` stopped before the end
 SQRT2 = math.sqrt(2.0)
 
 
@@ -31,12 +45,12 @@ def python_reason(scene, model) -> str:
     if scene.rigid:
         return "rigid bodies (contact) step in Python"
     for g in model.groups:
-        if g.kind == "damage":
-            return f"materials.{g.material.name}: the crack band (concrete) steps in Python"
+        if g.kind == "damage" and model.fm.dim == 3:
+            return f"materials.{g.material.name}: the crack band (concrete) of a 3-D mesh steps in Python"
+        if g.kind == "damage" and len(np.unique(g.pairs)) != g.pairs.size:
+            return f"materials.{g.material.name}: an element in two notch-tip bands steps in Python"
         if g.kind == "plastic" and g.material.params.get("rate_q", 0.0) > 0.0:
             return f"materials.{g.material.name}: Cowper-Symonds rate dependence steps in Python"
-    if model.motions:
-        return "moving supports step in Python"
     return ""
 
 
@@ -50,10 +64,69 @@ def group_tables(model) -> tuple[np.ndarray, ...]:
     for g in model.groups:
         p = g.material.params
         H = p.get("hardening_modulus", 0.0) if g.kind == "plastic" else 0.0
-        kind.append(ELASTIC if g.kind == "elastic" else HARDENING if H > 0.0 else PERFECT)
+        kind.append(ELASTIC if g.kind == "elastic" else DAMAGE if g.kind == "damage" else
+                    HARDENING if H > 0.0 else PERFECT)
         par.append((g.material.E, g.material.nu, p.get("yield_stress", 0.0) if g.kind == "plastic" else 0.0, H))
     return (ptr, np.concatenate(qps).astype(np.int64), np.array(kind, np.int64),
             np.stack([g.D for g in model.groups]), np.array(par, float))
+
+
+def damage_tables(model) -> tuple[np.ndarray, ...]:
+    """(kptr, partner, lines, dpar) of the crack-band groups: group k's kappa is kappa[kptr[k]:kptr[k+1]]
+    (empty for other groups; `kappa_of` / `set_kappa` move it to and from `PlasticState.kappa`), partner
+    the other element of its pair (group-local) or -1, lines (2, n_lines, n_per_line) the points of the
+    lines across the band per axis (`damage.band_lines`), dpar[k] = (e0, delta, law code, e0, delta of
+    the pair law (band 2 h), E, compressive strength)."""
+    n = [g.n_el if g.kind == "damage" else 0 for g in model.groups]
+    kptr = np.concatenate([[0], np.cumsum(n)]).astype(np.int64)
+    partner = np.full(kptr[-1], -1, np.int64)
+    dpar = np.zeros((len(model.groups), 7))
+    lines = np.zeros((2, 1, 1), np.int64)
+    for k, g in enumerate(model.groups):
+        if g.kind != "damage":
+            continue
+        pair = g.law_pair or g.law
+        dpar[k] = (g.law.e0, g.law.delta, g.law.code, pair.e0, pair.delta, g.law.E,
+                   g.material.params["compressive_strength"])
+        partner[kptr[k] + g.pairs[:, 0]], partner[kptr[k] + g.pairs[:, 1]] = g.pairs[:, 1], g.pairs[:, 0]
+        lines = np.stack(g.lines).astype(np.int64)
+    return kptr, partner, lines, dpar
+
+
+def kappa_of(model, kappa: dict) -> np.ndarray:
+    """The crack-band groups' kappa (dict group -> per element) end to end, as `damage_tables`' kptr."""
+    return np.concatenate([np.zeros(0)] + [kappa[k] for k, g in enumerate(model.groups) if g.kind == "damage"])
+
+
+def set_kappa(model, kappa: dict, flat: np.ndarray) -> None:
+    """`kappa_of` undone: each group's slice of flat copied back into the dict."""
+    start = 0
+    for k, g in enumerate(model.groups):
+        if g.kind == "damage":
+            kappa[k] = flat[start:start + g.n_el].copy()
+            start += g.n_el
+
+
+def motion_tables(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(dofs, velocity, motion index) of every moving support's held DOFs (`boundary.Motion`)."""
+    mo = model.motions or []
+    return (_cat([m.dofs for m in mo], np.int64), _cat([m.velocity for m in mo], float),
+            _cat([np.full(len(m.dofs), k) for k, m in enumerate(mo)], np.int64))
+
+
+def _cat(parts: list, dtype) -> np.ndarray:
+    return np.concatenate([np.zeros(0, dtype)] + [np.asarray(p, dtype) for p in parts])
+
+
+def motion_factors(motions: list, n0: int, k: int, dt: float) -> np.ndarray:
+    """(k, n_motions, 3) ramp factors of steps n0 .. n0 + k - 1, t = n dt: r(t), R(t), R(t + dt)
+    (`boundary.Motion.speed` and `displacement`, particle.core.ramp)."""
+    out = np.zeros((k, len(motions or []), 3))
+    for s in range(k):
+        t = (n0 + s) * dt
+        for j, m in enumerate(motions or []):
+            out[s, j] = ramp(t, m.ramp), ramp_integral(t, m.ramp), ramp_integral(t + dt, m.ramp)
+    return out
 
 
 def load_factors(loads: list, n0: int, k: int, dt: float) -> np.ndarray:
@@ -264,15 +337,103 @@ def hardening(s, ep, q, E, nu, sy, H, eb, nc):
 
 
 @nb.njit(cache=True, nogil=True)
-def materials(eps, sigma, ep, ebar, w, gptr, gqp, gkind, gD, gpar):
-    """sigma from eps at every point, the plastic state advanced; returns the step's dissipation [J]."""
+def crack_band(eps, eps_prev, sigma, dmg, qs, D, w, kappa, partner, lines, par):
+    """`damage.update` on the points qs of one 2-D crack-band group (element-major), kappa and partner its
+    slices, par its row of `damage_tables`' dpar: sigma = (1 - d) sbar, dmg and eps_prev set, kappa
+    advanced; returns the dissipation [J]."""
+    n_el, nc = len(kappa), 3
+    n_qp = len(qs) // n_el
+    n_ax, n_lines, n_per = lines.shape
+    e0, delta, law, e0p, deltap, E = par[0], par[1], int(par[2]), par[3], par[4], par[5]
+    msum, ysum = np.zeros((n_el, nc)), np.zeros(n_el)
+    lsum, lw = np.zeros((n_el, n_ax, n_lines, nc)), np.zeros((n_el, n_ax, n_lines))
+    for e in range(n_el):
+        for j in range(n_qp):
+            q = qs[e * n_qp + j]
+            e0_, e1_, e2_ = eps[q, 0], eps[q, 1], eps[q, 2]
+            y = 0.0
+            for c in range(nc):
+                sigma[q, c] = ((0.0 + e0_ * D[0, c]) + e1_ * D[1, c]) + e2_ * D[2, c]
+                msum[e, c] += w[q] * sigma[q, c]
+                y += sigma[q, c] * eps_prev[q, c]
+            ysum[e] += w[q] * (0.5 * y)
+        for a in range(n_ax):
+            for l in range(n_lines):
+                for p in range(n_per):
+                    q = qs[e * n_qp + lines[a, l, p]]
+                    lw[e, a, l] += w[q]
+                    for c in range(nc):
+                        lsum[e, a, l, c] += w[q] * sigma[q, c]
+    for e in range(n_el):                           # a pair's sums over both elements
+        f = partner[e]
+        if f > e:
+            for c in range(nc):
+                msum[e, c] = msum[f, c] = msum[e, c] + msum[f, c]
+            for a in range(n_ax):
+                for l in range(n_lines):
+                    lw[e, a, l] = lw[f, a, l] = lw[e, a, l] + lw[f, a, l]
+                    for c in range(nc):
+                        lsum[e, a, l, c] = lsum[f, a, l, c] = lsum[e, a, l, c] + lsum[f, a, l, c]
+    diss = 0.0
+    for e in range(n_el):
+        a = 1 if msum[e, 0] - msum[e, 1] < 0.0 else 0
+        peak = -np.inf
+        for l in range(n_lines):
+            m0, m1, m2 = lsum[e, a, l, 0] / lw[e, a, l], lsum[e, a, l, 1] / lw[e, a, l], lsum[e, a, l, 2] / lw[e, a, l]
+            half = 0.5 * (m0 - m1)
+            peak = max(peak, 0.5 * (m0 + m1) + math.sqrt(half * half + m2 * m2))
+        k_old = kappa[e]
+        kappa[e] = max(k_old, max(peak, 0.0) / E)
+        if partner[e] >= 0:
+            d_old, d = damage_of(k_old, e0p, deltap, law), damage_of(kappa[e], e0p, deltap, law)
+        else:
+            d_old, d = damage_of(k_old, e0, delta, law), damage_of(kappa[e], e0, delta, law)
+        diss += ysum[e] * (d - d_old)
+        for j in range(n_qp):
+            q = qs[e * n_qp + j]
+            dmg[q] = d
+            for c in range(nc):
+                sigma[q, c] = sigma[q, c] * (1.0 - d)
+                eps_prev[q, c] = eps[q, c]
+    return diss
+
+
+@nb.njit(cache=True, nogil=True)
+def crushed(sigma, qs, fc):
+    """`solve.compression_limit` on one crack-band group: True where a point's smallest principal stress
+    is below -fc (the same bound first: 3 max |component| <= fc passes)."""
+    big = 0.0
+    for q in qs:
+        for c in range(sigma.shape[1]):
+            big = max(big, abs(sigma[q, c]))
+    if 3.0 * big <= fc:
+        return False
+    for q in qs:
+        a0, a1, a2 = -sigma[q, 0], -sigma[q, 1], -sigma[q, 2]
+        half = 0.5 * (a0 - a1)
+        if -(0.5 * (a0 + a1) + math.sqrt(half * half + a2 * a2)) < -fc:
+            return True
+    return False
+
+
+@nb.njit(cache=True, nogil=True)
+def materials(eps, sigma, ep, ebar, w, gptr, gqp, gkind, gD, gpar, band):
+    """sigma from eps at every point, the plastic and crack-band state advanced; returns (the step's
+    dissipation [J], True if a crack-band point passed its compressive strength)."""
+    kptr, partner, lines, dpar, kappa, dmg, eps_prev = band
     nc = sigma.shape[1]
     s = np.empty(nc)
     diss = 0.0
+    crush = False
     for g in range(len(gkind)):
         D, kind = gD[g], gkind[g]
         E, nu, sy, H = gpar[g, 0], gpar[g, 1], gpar[g, 2], gpar[g, 3]
         qs = gqp[gptr[g]:gptr[g + 1]]
+        if kind == DAMAGE:
+            k0, k1 = kptr[g], kptr[g + 1]
+            diss += crack_band(eps, eps_prev, sigma, dmg, qs, D, w, kappa[k0:k1], partner[k0:k1], lines, dpar[g])
+            crush = crush or crushed(sigma, qs, dpar[g, 6])
+            continue
         if kind == ELASTIC and nc == 3:       # sigma = eps D (eps_p = 0), summed as `plasticity.voigt_product`
             d00, d01, d02, d10, d11, d12, d20, d21, d22 = D[0, 0], D[0, 1], D[0, 2], D[1, 0], D[1, 1], D[1, 2], \
                 D[2, 0], D[2, 1], D[2, 2]
@@ -306,7 +467,7 @@ def materials(eps, sigma, ep, ebar, w, gptr, gqp, gkind, gD, gpar):
         if kind == PERFECT and nc == 3:
             acc = plane_stress_perfect(sigma, ep, ebar, qs, E, nu, sy, w)
         diss += sy * acc if kind == PERFECT else acc
-    return diss
+    return diss, crush
 
 
 @nb.njit(cache=True, nogil=True)
@@ -326,13 +487,17 @@ def record(P, offsets, blocks, row):
 
 @nb.njit(cache=True, nogil=True)
 def advance(k, n0, dt, u, v, vh, du, f_app_prev, sigma, eps_p, ebar, energy, series, ops, loads, groups,
-            rsteps, P, offsets, rec):
+            band, motion, rsteps, P, offsets, rec):
     """k steps from step n0 (the module doc's update); the state of step n0 + rsteps[j] into rec[j] (the
-    probe map P). series[s] = (kinetic, strain, dissipated, external) after step n0 + s. Returns (steps
-    done, True if the next step's energy went non-finite: that step is not done, its series row is)."""
+    probe map P). series[s] = (kinetic, strain, dissipated, external) after step n0 + s. band: the
+    crack-band tables and state (`damage_tables`, kappa, damage, eps_prev); motion: (dofs, velocity,
+    motion index, `motion_factors`). Returns (steps done, 0, or NON_FINITE if the next step's energy went
+    non-finite, CRUSHED if a crack-band point passed its compressive strength: that step is not done,
+    its series row is)."""
     Be, edofs, w, minv, m_free, fixed = ops
     lvec, factors = loads
     gptr, gqp, gkind, gD, gpar = groups
+    mdofs, mvel, mix, mfac = motion
     n_dofs, nc = len(u), sigma.shape[1]
     eps = np.empty(sigma.shape)
     f_int, fext, a = np.empty(n_dofs), np.empty(n_dofs), np.empty(n_dofs)
@@ -342,7 +507,8 @@ def advance(k, n0, dt, u, v, vh, du, f_app_prev, sigma, eps_p, ebar, energy, ser
     for s in range(k):
         n = n0 + s
         strains(Be, edofs, u, eps)
-        energy[2] += materials(eps, sigma, eps_p, ebar, w, gptr, gqp, gkind, gD, gpar)
+        diss, crush = materials(eps, sigma, eps_p, ebar, w, gptr, gqp, gkind, gD, gpar, band)
+        energy[2] += diss
         fext[:] = 0.0
         for l in range(factors.shape[1]):
             h = factors[s, l]
@@ -355,11 +521,14 @@ def advance(k, n0, dt, u, v, vh, du, f_app_prev, sigma, eps_p, ebar, energy, ser
             fa = f_int[i] if fixed[i] else fext[i]
             ext += (fa + f_app_prev[i]) * du[i]
         energy[3] += 0.5 * ext
-        kin = 0.0
         for i in range(n_dofs):
             a[i] = (fext[i] - f_int[i]) * minv[i]
             if n > 0:
                 v[i] = vh[i] + half * a[i]
+        for j in range(len(mdofs)):
+            v[mdofs[j]] = mvel[j] * mfac[s, mix[j], 0]
+        kin = 0.0
+        for i in range(n_dofs):
             kin += m_free[i] * (v[i] * v[i])
         energy[0] = 0.5 * kin
         se = 0.0
@@ -373,7 +542,9 @@ def advance(k, n0, dt, u, v, vh, du, f_app_prev, sigma, eps_p, ebar, energy, ser
         for c in range(4):
             series[s, c] = energy[c]
         if not math.isfinite(energy[0] + energy[1] + energy[3]):
-            return s, True
+            return s, NON_FINITE
+        if crush:
+            return s, CRUSHED
         if r < len(rsteps) and rsteps[r] == s:
             record(P, offsets, (u, v, eflat, sflat, f_int, fext, energy), rec[r])
             r += 1
@@ -382,4 +553,9 @@ def advance(k, n0, dt, u, v, vh, du, f_app_prev, sigma, eps_p, ebar, energy, ser
             du[i] = vh[i] * dt
             u[i] += du[i]
             f_app_prev[i] = f_int[i] if fixed[i] else fext[i]
-    return k, False
+        for j in range(len(mdofs)):
+            d, x = mdofs[j], mvel[j]
+            vh[d] = (x * mfac[s, mix[j], 2] - x * mfac[s, mix[j], 1]) / dt
+            du[d] = vh[d] * dt
+            u[d] = x * mfac[s, mix[j], 2]
+    return k, 0

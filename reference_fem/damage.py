@@ -42,10 +42,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from particle.core.scene import Material, SceneError
-from particle.core.softening import LAWS, band_delta, curve_array
+from particle.core.softening import LAWS, band_delta, curve
+from .plasticity import voigt_product
 
 
 @dataclass(frozen=True)
@@ -72,11 +74,32 @@ class Softening:
         """exponential: decay strain (0 for the other laws)."""
         return self.delta if self.law == "exponential" else 0.0
 
+    @property
+    def code(self) -> int:
+        """The law's index in particle.core.softening.LAWS (its compiled curve's code)."""
+        return LAWS.index(self.law)
+
     def damage(self, kappa: np.ndarray) -> np.ndarray:
-        """d(kappa) = 1 - ft phi((kappa - e0) / delta) / (E kappa) in [0, 1]."""
-        k = np.maximum(np.asarray(kappa, float), self.e0)
-        s = curve_array((k - self.e0) / self.delta, LAWS.index(self.law))
-        return np.where(kappa > self.e0, 1.0 - self.e0 * s / k, 0.0)
+        """d(kappa) = 1 - ft phi((kappa - e0) / delta) / (E kappa) in [0, 1] (`damage_of`)."""
+        k = np.asarray(kappa, float)
+        return damage_array(k.ravel(), self.e0, self.delta, self.code).reshape(k.shape)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def damage_of(kappa: float, e0: float, delta: float, law: int) -> float:
+    """d = 1 - e0 phi((kappa - e0) / delta) / kappa for kappa > e0, else 0 (one point; the compiled step's)."""
+    if not kappa > e0:
+        return 0.0
+    return 1.0 - e0 * curve((kappa - e0) / delta, law)[0] / kappa
+
+
+@nb.njit(cache=True, error_model="numpy")
+def damage_array(kappa: np.ndarray, e0: float, delta: float, law: int) -> np.ndarray:
+    """`damage_of` over a 1-D array."""
+    out = np.empty_like(kappa)
+    for i in range(kappa.size):
+        out[i] = damage_of(kappa[i], e0, delta, law)
+    return out
 
 
 def fracture_energy(mat: Material) -> tuple[float, bool]:
@@ -151,35 +174,53 @@ def band_lines(qp0: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def _normal_axis(s: np.ndarray) -> np.ndarray:
-    """Mesh axis nearest to the largest principal direction of (n, 3) plane or (n, 6) 3D Voigt stresses."""
+    """Mesh axis nearest to the largest principal direction of (n, 3) plane or (n, 6) 3D Voigt stresses
+    (2D: x where s_xx >= s_yy, the principal angle |theta| <= 45 deg; 3D: the eigenvector's largest component)."""
     if s.shape[1] == 3:
-        theta = 0.5 * np.arctan2(2.0 * s[:, 2], s[:, 0] - s[:, 1])
-        return (np.abs(np.sin(theta)) > np.abs(np.cos(theta))).astype(int)
+        return (s[:, 0] - s[:, 1] < 0.0).astype(int)
     return np.argmax(np.abs(np.linalg.eigh(_tensor(s))[1][:, :, -1]), axis=1)
 
 
 def _paired(a: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     """Sums over the elements' first axis shared by each pair (both get the pair's sum)."""
     if len(pairs):
-        a[pairs.ravel()] = np.repeat(a[pairs].sum(axis=1), 2, axis=0)
+        a[pairs.ravel()] = np.repeat(a[pairs[:, 0]] + a[pairs[:, 1]], 2, axis=0)
     return a
+
+
+def _wsum(wq: np.ndarray, s: np.ndarray | None, points) -> np.ndarray:
+    """sum_p w_p s_p over the element's points `points`, in their order from 0 (the compiled step's order);
+    s None: sum_p w_p."""
+    acc = np.zeros(len(wq) if s is None else (len(wq), s.shape[2]))
+    for p in points:
+        acc = acc + (wq[:, p] if s is None else wq[:, p, None] * s[:, p])
+    return acc
 
 
 def band_strain(sbar: np.ndarray, wq: np.ndarray, lines: tuple[np.ndarray, ...], pairs: np.ndarray,
                 E: float) -> np.ndarray:
     """Equivalent strain e per element (n_el,) from the effective stresses (n_el * n_qp, ncomp) and the
-    weights wq (n_el, n_qp): the band average described in the module docstring."""
+    weights wq (n_el, n_qp): the band average described in the module docstring (each sum in a fixed
+    order, `_wsum`: the compiled step gives the same bits)."""
     n_el, n_qp = wq.shape
     s = sbar.reshape(n_el, n_qp, -1)
-    mean = _paired(np.einsum("eq,eqc->ec", wq, s), pairs) / _paired(wq.sum(axis=1), pairs)[:, None]
-    axis = _normal_axis(mean)
+    axis = _normal_axis(_paired(_wsum(wq, s, range(n_qp)), pairs))
     e = np.zeros(n_el)
     for a, L in enumerate(lines):
-        sums = _paired(np.einsum("elp,elpc->elc", wq[:, L], s[:, L]), pairs)
-        line_mean = sums / _paired(wq[:, L].sum(axis=2), pairs)[:, :, None]
-        peak = principal_max(line_mean.reshape(-1, s.shape[2])).reshape(n_el, -1).max(axis=1)
+        peak = np.full(n_el, -np.inf)
+        for line in L:
+            mean = _paired(_wsum(wq, s, line), pairs) / _paired(_wsum(wq, None, line), pairs)[:, None]
+            peak = np.maximum(peak, principal_max(mean))
         e = np.where(axis == a, peak, e)
     return np.maximum(e, 0.0) / E
+
+
+def half_work(sbar: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """Y = sbar . eps / 2 per row, summed over the components in order."""
+    acc = np.zeros(len(sbar))
+    for c in range(sbar.shape[1]):
+        acc = acc + sbar[:, c] * eps[:, c]
+    return 0.5 * acc
 
 
 def update(eps: np.ndarray, eps_prev: np.ndarray, D: np.ndarray, w: np.ndarray, kappa: np.ndarray,
@@ -190,11 +231,11 @@ def update(eps: np.ndarray, eps_prev: np.ndarray, D: np.ndarray, w: np.ndarray, 
     `lines` from `band_lines`. `pairs` (group-local element indices) are two-element bands: one kappa
     (their lines averaged over both), `law_pair` (2 h)."""
     n_el = len(kappa)
-    sbar = eps @ D
+    sbar = voigt_product(eps, D)
     wq = w.reshape(n_el, -1)
     d_old = _damage(kappa, law, pairs, law_pair)
     kappa = np.maximum(kappa, band_strain(sbar, wq, lines, pairs, law.E))
     d = _damage(kappa, law, pairs, law_pair)
-    Y = 0.5 * np.einsum("qc,qc->q", sbar, eps_prev)
+    Y = half_work(sbar, eps_prev)
     diss = float(((wq * Y.reshape(n_el, -1)).sum(axis=1) * (d - d_old)).sum())
     return sbar * np.repeat(1.0 - d, wq.shape[1])[:, None], kappa, d, diss

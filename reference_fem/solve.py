@@ -246,32 +246,47 @@ class FemStepper:
         self.kernel = self._kernel_args() if fast else None
 
     def _kernel_args(self) -> tuple:
-        """The model's operators, loads, groups and probe map as `compiled.advance` takes them."""
-        m, st = self.model, self.st
+        """The model's operators, loads, groups, crack-band and motion tables and probe map as
+        `compiled.advance` takes them."""
+        m = self.model
         ops = (*compiled.element_tables(m), m.w, m.minv, self.m_free, m.fixed)
-        plastic = (st.eps_p, st.ebar) if st is not None else (np.zeros_like(self.sigma), np.zeros(len(m.w)))
         loads = np.stack([f for f, _ in m.loads]) if m.loads else np.zeros((0, m.fm.n_dofs))
-        return (ops, loads, compiled.group_tables(m), compiled.csr(self.probes.P),
-                self.probes.offsets.astype(np.int64), plastic)
+        return (ops, loads, compiled.group_tables(m), compiled.damage_tables(m), compiled.motion_tables(m),
+                compiled.csr(self.probes.P), self.probes.offsets.astype(np.int64))
+
+    def _material_arrays(self) -> tuple[np.ndarray, ...]:
+        """(eps_p, ebar, kappa end to end, damage, eps_prev) of the material state, the live arrays where
+        the state has them (restore() may have replaced them), else empty stand-ins."""
+        st, n_qp = self.st, len(self.model.w)
+        plastic = (st.eps_p, st.ebar) if st is not None else (np.zeros_like(self.sigma), np.zeros(n_qp))
+        if st is None or st.damage is None:
+            return (*plastic, np.zeros(0), np.zeros(n_qp), np.zeros_like(self.sigma))
+        return (*plastic, compiled.kappa_of(self.model, st.kappa), st.damage, st.eps_prev)
 
     def _compiled(self, k: int, rsteps: np.ndarray, rec: np.ndarray) -> int:
-        """k compiled steps recording rsteps into rec; the energies and series kept; returns the steps
-        done (raises Unstable, as `step`, where a step's energy went non-finite)."""
-        ops, loads, groups, P, offsets, (eps_p, ebar) = self.kernel
-        if self.st is not None:                       # restore() may have replaced the arrays
-            eps_p, ebar = self.st.eps_p, self.st.ebar
+        """k compiled steps recording rsteps into rec; the energies, series and material state kept;
+        returns the steps done (raises Unstable, as `step`, where a step's energy went non-finite or a
+        crack-band point passed its compressive strength)."""
+        ops, loads, groups, band, motion, P, offsets = self.kernel
+        eps_p, ebar, kappa, dmg, eps_prev = self._material_arrays()
         e = np.array([self.energy[k] for k in ENERGIES])
         series = np.zeros((k, 4))
         factors = compiled.load_factors(self.model.loads, self.n, k, self.dt)
-        done, bad = compiled.advance(k, self.n, self.dt, self.u, self.v, self.vh, self.du, self.f_app_prev,
-                                     self.sigma, eps_p, ebar, e, series, ops, (loads, factors), groups, rsteps, P,
-                                     offsets, rec)
+        mfac = compiled.motion_factors(self.model.motions, self.n, k, self.dt)
+        done, why = compiled.advance(k, self.n, self.dt, self.u, self.v, self.vh, self.du, self.f_app_prev,
+                                     self.sigma, eps_p, ebar, e, series, ops, (loads, factors), groups,
+                                     (*band, kappa, dmg, eps_prev), (*motion, mfac), rsteps, P, offsets, rec)
+        if len(kappa):
+            compiled.set_kappa(self.model, self.st.kappa, kappa)
         self.energy.update(zip(ENERGIES, e.tolist()))
         for j, key in enumerate(ENERGY_SERIES):
-            self.series[key].extend(series[:done + bad, j].tolist())
+            self.series[key].extend(series[:done + bool(why), j].tolist())
         self.n += done
-        if bad:
+        if why == compiled.NON_FINITE:
             raise _non_finite(self.energy, self.n, self.n * self.dt)
+        if why == compiled.CRUSHED:
+            limit = compression_limit(self.model, self.sigma)
+            raise Unstable(f"at step {self.n}, t = {self.n * self.dt:.6g} s: {limit}")
         return done
 
     def step(self, record: bool) -> State | None:
