@@ -13,8 +13,8 @@ equal bit for bit; the energies differ by the order of BLAS's dot products (1e-1
 
 The crack band of a 2-D mesh (`damage.update`, `crack_band`): sbar = eps D, the band's weighted sums
 of sbar (the element's, and each line of points across the band, the pairs' summed over both elements),
-the normal axis, kappa, the damage by the law's compiled curve (`damage.damage_of`, which the Python step
-calls too), sigma = (1 - d) sbar and the dissipation; then the compressive-strength stop of
+the normal axis, kappa per point from its line's band strain, the damage by the law's compiled curve
+(`damage.damage_of`, which the Python step calls too), sigma = (1 - d) sbar and the dissipation; then the compressive-strength stop of
 `solve.compression_limit` (the step is not done, as there; its message made in Python). Moving supports:
 their held DOFs' v, vh and u from the ramp's factors of each step, computed before the call
 (`motion_factors`, as `boundary.Motion`). Every sum in the order of the Python step's, so the motion,
@@ -72,8 +72,9 @@ def group_tables(model) -> tuple[np.ndarray, ...]:
 
 
 def damage_tables(model) -> tuple[np.ndarray, ...]:
-    """(kptr, partner, lines, dpar) of the crack-band groups: group k's kappa is kappa[kptr[k]:kptr[k+1]]
-    (empty for other groups; `kappa_of` / `set_kappa` move it to and from `PlasticState.kappa`), partner
+    """(kptr, partner, lines, dpar) of the crack-band groups: group k's elements are kptr[k]:kptr[k+1] of
+    the end-to-end element tables (empty for other groups), its kappa per point the same elements' n_qp
+    values each (`kappa_of` / `set_kappa` move it to and from `PlasticState.kappa`), partner
     the other element of its pair (group-local) or -1, lines (2, n_lines, n_per_line) the points of the
     lines across the band per axis (`damage.band_lines`), dpar[k] = (e0, delta, law code, e0, delta of
     the pair law (band 2 h), E, compressive strength)."""
@@ -94,8 +95,9 @@ def damage_tables(model) -> tuple[np.ndarray, ...]:
 
 
 def kappa_of(model, kappa: dict) -> np.ndarray:
-    """The crack-band groups' kappa (dict group -> per element) end to end, as `damage_tables`' kptr."""
-    return np.concatenate([np.zeros(0)] + [kappa[k] for k, g in enumerate(model.groups) if g.kind == "damage"])
+    """The crack-band groups' kappa (dict group -> (n_el, n_qp)) end to end, as `damage_tables`' kptr."""
+    return np.concatenate([np.zeros(0)] + [kappa[k].ravel() for k, g in enumerate(model.groups)
+                                           if g.kind == "damage"])
 
 
 def set_kappa(model, kappa: dict, flat: np.ndarray) -> None:
@@ -103,8 +105,9 @@ def set_kappa(model, kappa: dict, flat: np.ndarray) -> None:
     start = 0
     for k, g in enumerate(model.groups):
         if g.kind == "damage":
-            kappa[k] = flat[start:start + g.n_el].copy()
-            start += g.n_el
+            n = kappa[k].size
+            kappa[k] = flat[start:start + n].reshape(kappa[k].shape).copy()
+            start += n
 
 
 def motion_tables(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -338,14 +341,14 @@ def hardening(s, ep, q, E, nu, sy, H, eb, nc):
 
 @nb.njit(cache=True, nogil=True)
 def crack_band(eps, eps_prev, sigma, dmg, qs, D, w, kappa, partner, lines, par):
-    """`damage.update` on the points qs of one 2-D crack-band group (element-major), kappa and partner its
-    slices, par its row of `damage_tables`' dpar: sigma = (1 - d) sbar, dmg and eps_prev set, kappa
-    advanced; returns the dissipation [J]."""
-    n_el, nc = len(kappa), 3
+    """`damage.update` on the points qs of one 2-D crack-band group (element-major), kappa (per point) and
+    partner (per element) its slices, par its row of `damage_tables`' dpar: sigma = (1 - d) sbar, dmg and
+    eps_prev set, kappa advanced; returns the dissipation [J]."""
+    n_el, nc = len(partner), 3
     n_qp = len(qs) // n_el
     n_ax, n_lines, n_per = lines.shape
     e0, delta, law, e0p, deltap, E = par[0], par[1], int(par[2]), par[3], par[4], par[5]
-    msum, ysum = np.zeros((n_el, nc)), np.zeros(n_el)
+    msum, ysum = np.zeros((n_el, nc)), np.zeros(n_el * n_qp)
     lsum, lw = np.zeros((n_el, n_ax, n_lines, nc)), np.zeros((n_el, n_ax, n_lines))
     for e in range(n_el):
         for j in range(n_qp):
@@ -356,7 +359,7 @@ def crack_band(eps, eps_prev, sigma, dmg, qs, D, w, kappa, partner, lines, par):
                 sigma[q, c] = ((0.0 + e0_ * D[0, c]) + e1_ * D[1, c]) + e2_ * D[2, c]
                 msum[e, c] += w[q] * sigma[q, c]
                 y += sigma[q, c] * eps_prev[q, c]
-            ysum[e] += w[q] * (0.5 * y)
+            ysum[e * n_qp + j] = w[q] * (0.5 * y)
         for a in range(n_ax):
             for l in range(n_lines):
                 for p in range(n_per):
@@ -377,24 +380,22 @@ def crack_band(eps, eps_prev, sigma, dmg, qs, D, w, kappa, partner, lines, par):
     diss = 0.0
     for e in range(n_el):
         a = 1 if msum[e, 0] - msum[e, 1] < 0.0 else 0
-        peak = -np.inf
+        e0_, de_ = (e0p, deltap) if partner[e] >= 0 else (e0, delta)
         for l in range(n_lines):
             m0, m1, m2 = lsum[e, a, l, 0] / lw[e, a, l], lsum[e, a, l, 1] / lw[e, a, l], lsum[e, a, l, 2] / lw[e, a, l]
             half = 0.5 * (m0 - m1)
-            peak = max(peak, 0.5 * (m0 + m1) + math.sqrt(half * half + m2 * m2))
-        k_old = kappa[e]
-        kappa[e] = max(k_old, max(peak, 0.0) / E)
-        if partner[e] >= 0:
-            d_old, d = damage_of(k_old, e0p, deltap, law), damage_of(kappa[e], e0p, deltap, law)
-        else:
-            d_old, d = damage_of(k_old, e0, delta, law), damage_of(kappa[e], e0, delta, law)
-        diss += ysum[e] * (d - d_old)
-        for j in range(n_qp):
-            q = qs[e * n_qp + j]
-            dmg[q] = d
-            for c in range(nc):
-                sigma[q, c] = sigma[q, c] * (1.0 - d)
-                eps_prev[q, c] = eps[q, c]
+            strain = max(0.5 * (m0 + m1) + math.sqrt(half * half + m2 * m2), 0.0) / E
+            for p in range(n_per):
+                i = e * n_qp + lines[a, l, p]
+                q = qs[i]
+                k_old = kappa[i]
+                kappa[i] = max(k_old, strain)
+                d = damage_of(kappa[i], e0_, de_, law)
+                diss += ysum[i] * (d - damage_of(k_old, e0_, de_, law))
+                dmg[q] = d
+                for c in range(nc):
+                    sigma[q, c] = sigma[q, c] * (1.0 - d)
+                    eps_prev[q, c] = eps[q, c]
     return diss
 
 
@@ -431,7 +432,9 @@ def materials(eps, sigma, ep, ebar, w, gptr, gqp, gkind, gD, gpar, band):
         qs = gqp[gptr[g]:gptr[g + 1]]
         if kind == DAMAGE:
             k0, k1 = kptr[g], kptr[g + 1]
-            diss += crack_band(eps, eps_prev, sigma, dmg, qs, D, w, kappa[k0:k1], partner[k0:k1], lines, dpar[g])
+            per = len(qs) // (k1 - k0)
+            diss += crack_band(eps, eps_prev, sigma, dmg, qs, D, w, kappa[k0 * per:k1 * per], partner[k0:k1], lines,
+                               dpar[g])
             crush = crush or crushed(sigma, qs, dpar[g, 6])
             continue
         if kind == ELASTIC and nc == 3:       # sigma = eps D (eps_p = 0), summed as `plasticity.voigt_product`

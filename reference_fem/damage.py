@@ -1,31 +1,43 @@
-"""Crack-band isotropic damage of concrete in tension (Rankine), one damage value per element.
+"""Crack-band isotropic damage of concrete in tension (Rankine), one damage value per line of quadrature
+points across the band.
 
-Effective stress sbar = D eps (initial moduli; plane stress in 2D). The element is the crack band and
-softens as a whole; the softening is scaled by its width h as if the strain were uniform across the band,
-so the damage is driven by the band-averaged strain: the band normal is the mesh axis a nearest to the
-principal direction of the element's mean effective stress; the effective stress is averaged (weights
-w_q) along each line of quadrature points parallel to a (across the band: kappa h is then the mean opening
-across it), and the equivalent strain is the largest principal value over these lines (along the crack
-the element still cracks where its most stressed line reaches ft), divided by E; kappa is its largest
-value so far:
-    e = max_lines max(principal_1(sum_{q in line} w_q sbar_q / sum_{q in line} w_q), 0) / E,   kappa = max_t e,
-    sigma = (1 - d(kappa)) D eps at every point of the element.
-(Driving it by the most stressed quadrature point instead let coarse quadratic elements, whose strain
-varies across the band, open less than kappa h and dissipate too little: issue 26.)
+Effective stress sbar = D eps (initial moduli; plane stress in 2D). The crack band of an element is the
+element (width h_b = h, the square root of its in-plane area: the structured meshes have square elements,
+h is their edge); a crack running on from a notch tip along the notch's mesh line lies on element edges,
+and its band is the pair of elements either side of the line (h_b = 2 h, notches.tip_pairs), so that the
+mirror-symmetric state does not soften two one-element bands (up to 2 G_F). The band normal is the mesh
+axis a nearest to the principal direction of the band's mean effective stress (2D: x where
+s_xx >= s_yy; a pair's mean over both elements). The band's quadrature points fall into lines parallel to
+a (across the band; through both elements of a pair), each line L at one position along the crack, with
+weight W_L = sum_{q in L} w_q = h_b l_L (per unit thickness; l_L the line's share of the crack length).
+Each line is a crack band of its own:
+    e_L = max(principal_1(sum_{q in L} w_q sbar_q / W_L), 0) / E,    kappa_q = max_t e_L  (q in L),
+    sigma_q = (1 - d(kappa_q)) sbar_q.
+Why a line: the band law turns the band strain into an opening, w = h_b (kappa - e0), which holds where
+the strain is uniform across the band; the line average is the mean strain across it (kappa h_b the mean
+opening), and a damage uniform across the line keeps the stress uniform across it, as the traction's
+continuity asks. Along the crack the opening varies (in bending steeply), so each line softens by its own
+opening, and to full softening dissipates g W_L = (G_F / h_b) h_b l_L = G_F l_L: G_F per crack area,
+summed over the lines, at every h and for every element type.
+(Before, one kappa per element took its most stressed line: its other lines softened by an opening they
+did not have and dissipated r^2 of their G_F share, r their strain over the driving line's: 0.68 G_F
+under the gradient of tests/test_fem_crackband.py; on B4 Q1 at h = 3.125 mm the band dissipated 0.76 of
+what its kappa called for, and Q1 and Q2 extrapolated to peaks 4 % apart. Before that, the most
+stressed point drove the element: issue 26.)
+What this leaves, at O(h): the notch tip's node is shared, so the band's opening at its root, smeared
+over 2 h, is taken up by the two elements beside the notch just below its tip, which stretch and
+soften as single-element bands (on B4 19-29 % of the dissipation at h = 6.25 mm, halving with h; the
+cohesive reference has no such energy), and the band's width 2 h: both raise the peak, which falls
+towards the cohesive reference as h falls (docs/model.md, the FEM crack band).
 Uniaxial softening curve s(kappa) = (1 - d) E kappa, e0 = ft / E, one of the scene's laws
 (`particle.core.softening`: linear, exponential, the bilinear law of fib Model Code 2010 5.1.5.2, the
 curve of Cornelissen, Hordijk & Reinhardt 1986), in the band strain beyond the peak:
     s = ft phi((kappa - e0) / delta)  for kappa > e0,   e.g. linear: ft (ef - kappa) / (ef - e0), ef = e0 + delta;
                                                         exponential: ft exp(-(kappa - e0) / es), es = delta.
-The energy per unit volume to full softening, g = ft e0 / 2 + ft delta PHI, is G_F / h with h the
-crack-band width of the element = the square root of its in-plane area (the structured meshes have
-square elements: h is their edge), so the energy per crack area is G_F at every mesh size:
-delta = (G_F / h - ft e0 / 2) / (ft PHI)  (linear: ef = 2 G_F / (ft h), exponential: es = G_F / (ft h) - e0 / 2).
-Every law needs h < 2 E G_F / ft^2 (else the element would snap back: refused, naming the field).
-A crack running on from a notch tip along the notch's mesh line lies on element edges: its band is the
-pair of elements either side of the line (width 2 h, one kappa for both, each line of quadrature points
-averaged over both elements; notches.tip_pairs), so that the
-mirror-symmetric state does not soften two one-element bands, which would dissipate up to 2 G_F.
+The energy per unit volume to full softening, g = ft e0 / 2 + ft delta PHI, is G_F / h_b (h_b the band's
+width, above), so the energy per crack area is G_F at every mesh size:
+delta = (G_F / h_b - ft e0 / 2) / (ft PHI)  (linear: ef = 2 G_F / (ft h_b), exponential: es = G_F / (ft h_b) - e0 / 2).
+Every law needs h_b < 2 E G_F / ft^2 (else the element would snap back: refused, naming the field).
 Without fracture_energy (the paper's reading): linear softening of slope Es = softening_modulus in
 strain, ef = e0 + ft / Es, the same at every mesh size (no regularisation, as in the paper); with a
 crack_band_length L_b > 0 that law is taken to hold over a band of width L_b, i.e.
@@ -199,19 +211,18 @@ def _wsum(wq: np.ndarray, s: np.ndarray | None, points) -> np.ndarray:
 
 def band_strain(sbar: np.ndarray, wq: np.ndarray, lines: tuple[np.ndarray, ...], pairs: np.ndarray,
                 E: float) -> np.ndarray:
-    """Equivalent strain e per element (n_el,) from the effective stresses (n_el * n_qp, ncomp) and the
-    weights wq (n_el, n_qp): the band average described in the module docstring (each sum in a fixed
-    order, `_wsum`: the compiled step gives the same bits)."""
+    """Equivalent strain e per point (n_el, n_qp) from the effective stresses (n_el * n_qp, ncomp) and the
+    weights wq (n_el, n_qp): each point gets the band average of its line across the band (the module
+    docstring; each sum in a fixed order, `_wsum`: the compiled step gives the same bits)."""
     n_el, n_qp = wq.shape
     s = sbar.reshape(n_el, n_qp, -1)
     axis = _normal_axis(_paired(_wsum(wq, s, range(n_qp)), pairs))
-    e = np.zeros(n_el)
+    e = np.zeros((n_el, n_qp))
     for a, L in enumerate(lines):
-        peak = np.full(n_el, -np.inf)
+        on = axis == a
         for line in L:
             mean = _paired(_wsum(wq, s, line), pairs) / _paired(_wsum(wq, None, line), pairs)[:, None]
-            peak = np.maximum(peak, principal_max(mean))
-        e = np.where(axis == a, peak, e)
+            e[np.ix_(on, line)] = principal_max(mean[on])[:, None]
     return np.maximum(e, 0.0) / E
 
 
@@ -226,16 +237,16 @@ def half_work(sbar: np.ndarray, eps: np.ndarray) -> np.ndarray:
 def update(eps: np.ndarray, eps_prev: np.ndarray, D: np.ndarray, w: np.ndarray, kappa: np.ndarray,
            law: Softening, lines: tuple[np.ndarray, ...], pairs: np.ndarray = np.zeros((0, 2), int),
            law_pair: Softening | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """(sigma, new kappa, damage per element, dissipation [J]) for the strains (n_el * n_qp, ncomp) of
-    the group's elements (element-major) at this step and the last, their weights w and kappa (n_el,);
-    `lines` from `band_lines`. `pairs` (group-local element indices) are two-element bands: one kappa
-    (their lines averaged over both), `law_pair` (2 h)."""
+    """(sigma, new kappa, damage (n_el, n_qp), dissipation [J]) for the strains (n_el * n_qp, ncomp) of the
+    group's elements (element-major) at this step and the last, their weights w and kappa (n_el, n_qp);
+    `lines` from `band_lines`. `pairs` (group-local element indices) are two-element bands: their lines
+    run through both elements, `law_pair` (2 h)."""
     n_el = len(kappa)
     sbar = voigt_product(eps, D)
     wq = w.reshape(n_el, -1)
     d_old = _damage(kappa, law, pairs, law_pair)
     kappa = np.maximum(kappa, band_strain(sbar, wq, lines, pairs, law.E))
     d = _damage(kappa, law, pairs, law_pair)
-    Y = half_work(sbar, eps_prev)
-    diss = float(((wq * Y.reshape(n_el, -1)).sum(axis=1) * (d - d_old)).sum())
-    return sbar * np.repeat(1.0 - d, wq.shape[1])[:, None], kappa, d, diss
+    Y = half_work(sbar, eps_prev).reshape(n_el, -1)
+    diss = float((wq * Y * (d - d_old)).sum())
+    return sbar * (1.0 - d).reshape(-1, 1), kappa, d, diss

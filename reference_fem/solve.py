@@ -163,12 +163,12 @@ def build_model(scene: Scene, threads: int = 1, resume: bool = False) -> Model:
 
 class PlasticState:
     """Material state at the quadrature points: plastic strain and equivalent plastic strain
-    (elasto-plastic groups), kappa per element and damage per point (crack-band groups)."""
+    (elasto-plastic groups), kappa and damage per point (crack-band groups; kappa (n_el, per_element))."""
 
-    def __init__(self, n_qp: int, ncomp: int, groups: list[Group] = ()):
+    def __init__(self, n_qp: int, ncomp: int, groups: list[Group] = (), per_element: int = 1):
         self.eps_p = np.zeros((n_qp, ncomp))
         self.ebar = np.zeros(n_qp)
-        self.kappa = {k: np.zeros(g.n_el) for k, g in enumerate(groups) if g.kind == "damage"}
+        self.kappa = {k: np.zeros((g.n_el, per_element)) for k, g in enumerate(groups) if g.kind == "damage"}
         self.damage = np.zeros(n_qp) if self.kappa else None
         self.eps_prev = np.zeros((n_qp, ncomp)) if self.kappa else None
 
@@ -186,7 +186,7 @@ def stress_update(model: Model, eps: np.ndarray, sigma: np.ndarray, st: PlasticS
         if g.kind == "damage":
             sigma[g.qps], st.kappa[k], d, dd = damage.update(eps[g.qps], st.eps_prev[g.qps], g.D, model.w[g.qps],
                                                              st.kappa[k], g.law, g.lines, g.pairs, g.law_pair)
-            st.damage[g.qps] = np.repeat(d, model.fm.n_qp)
+            st.damage[g.qps] = d.ravel()
             st.eps_prev[g.qps] = eps[g.qps]
             diss += dd
             continue
@@ -232,8 +232,8 @@ class FemStepper:
         fm, w = model.fm, model.w
         self.model, self.probes, self.dt, self.n = model, probes, model.dt, 0
         self.ncomp = NCOMP[fm.dim]
-        self.st = PlasticState(len(w), self.ncomp, model.groups) if any(g.kind != "elastic" for g in model.groups) \
-            else None
+        inelastic = any(g.kind != "elastic" for g in model.groups)
+        self.st = PlasticState(len(w), self.ncomp, model.groups, fm.n_qp) if inelastic else None
         self.u, self.v = np.zeros(fm.n_dofs), model.v0.copy()
         self.vh = self.v.copy()
         self.du = np.zeros_like(self.u)

@@ -60,14 +60,16 @@ def test_dissipation_is_fracture_energy_times_crack_area_at_three_mesh_sizes(sof
 
 
 @pytest.mark.validation
-def test_quadratic_elements_dissipate_the_fracture_energy():
+def test_quadratic_elements_dissipate_the_fracture_energy_at_three_mesh_sizes():
     # Q2: the strain is not uniform inside the element once the band softens (it is quadratic in u); the
     # damage follows the band-averaged strain (lines of points across the band), so the band opens by
-    # kappa h as its law assumes. Measured 1.0004 G_F A at h = 20 mm (0.976 when the most stressed point
-    # drove the element); the excess is Y's variation over the points (sum w Y >= the mean's Y)
-    t, c, _, s = simulate(parse_scene(bar(0.02, "linear", "quad2", 0.02, 2.6 * GF / FT)), progress=False)
-    assert s["energy"]["max_rel_error"] < 1e-2
-    assert s["energy"]["dissipated"] / (GF * W * B) == pytest.approx(1.0, abs=2e-3)
+    # kappa h as its law assumes. Measured 1.0004 / 1.0002 / 1.00007 G_F A at h = 20 / 10 / 5 mm (0.976 at
+    # 20 mm when the most stressed point drove the element); the excess is Y's variation over the points
+    # (sum w Y >= the mean's Y)
+    for D in (0.02, 0.01, 0.005):
+        t, c, _, s = simulate(parse_scene(bar(D, "linear", "quad2", 0.02, 2.6 * GF / FT)), progress=False)
+        assert s["energy"]["max_rel_error"] < 1e-2
+        assert s["energy"]["dissipated"] / (GF * W * B) == pytest.approx(1.0, abs=2e-3)
 
 
 @pytest.mark.validation
@@ -133,9 +135,9 @@ def test_crack_band_length_reading_regularises_the_softening_modulus_law():
 
 
 @pytest.mark.verification
-def test_band_strain_averages_across_the_band_and_takes_the_most_stressed_line():
+def test_band_strain_averages_across_the_band_line_by_line():
     # one element, 3 x 3 Gauss points: sbar_n = 1 + 0.3 a + 0.2 b (a across the band, b along the crack): the
-    # mean across the band (weights 5/9, 8/9, 5/9) removes the a term, the most stressed line is b = sqrt(3/5)
+    # mean across the band (weights 5/9, 8/9, 5/9) removes the a term; each point gets its line's 1 + 0.2 b
     g, gw = np.polynomial.legendre.leggauss(3)
     x, y = (c.ravel() for c in np.meshgrid(g, g, indexing="ij"))
     qp0, w = np.column_stack([x, y]), np.outer(gw, gw).ravel()
@@ -144,4 +146,39 @@ def test_band_strain_averages_across_the_band_and_takes_the_most_stressed_line()
         s = np.zeros((9, 3))
         s[:, normal] = 1.0 + 0.3 * a + 0.2 * b
         e = damage.band_strain(s, w[None, :], lines, np.zeros((0, 2), int), 1.0)
-        assert e[0] == pytest.approx(1.0 + 0.2 * np.sqrt(0.6), rel=1e-12)
+        np.testing.assert_allclose(e[0], 1.0 + 0.2 * b, rtol=1e-12)
+
+
+def _gradient_band_energy() -> float:
+    """One Q2 element (3 x 3 Gauss points, h = 10 mm), a crack band with normal y whose strain varies along
+    the crack: uniaxial stress sbar_yy = E e (1 + 0.3 b) at the points' along-coordinate b in [-1, 1], e
+    ramped past full softening of every line in 4000 steps. Returns the dissipation over G_F h (per unit
+    thickness: the crack is h long)."""
+    mat = Material("c", "concrete", E, 0.2, 2400.0, {"tensile_strength": FT, "fracture_energy": GF}, "linear")
+    h = 0.01
+    law = damage.softening(mat, h)
+    g, gw = np.polynomial.legendre.leggauss(3)
+    b, a = (c.ravel() for c in np.meshgrid(g, g, indexing="ij"))          # b along x, a across (y)
+    w = np.outer(gw, gw).ravel() * (h / 2) ** 2
+    lines = damage.band_lines(np.column_stack([b, a]))
+    D = elastic_matrix(E, 0.2, 2)
+    kappa, total, prev = np.zeros((1, 9)), 0.0, np.zeros((9, 3))
+    for e in np.linspace(0.0, 1.5 * law.ef / 0.7, 4001)[1:]:
+        ey = e * (1.0 + 0.3 * b)
+        eps = np.column_stack([-0.2 * ey, ey, np.zeros(9)])
+        _, kappa, _, dd = damage.update(eps, prev, D, w, kappa, law, lines)
+        total, prev = total + dd, eps
+    return total / (GF * h)
+
+
+@pytest.mark.verification
+def test_a_band_softens_line_by_line_along_the_crack_and_dissipates_the_fracture_energy(monkeypatch):
+    # each line across the band softens by its own opening: G_F per crack area under a strain gradient along
+    # the crack (measured 1 - 2.3e-7); the mutation, one kappa per element driven by its most stressed line
+    # (the formulation before), damages the less stressed lines by an opening they do not have: they dissipate
+    # r^2 of their share (r their strain over the most stressed line's), 0.678 measured in all
+    assert _gradient_band_energy() == pytest.approx(1.0, rel=1e-5)
+    per_line = damage.band_strain
+    monkeypatch.setattr(damage, "band_strain", lambda *a: np.broadcast_to(
+        per_line(*a).max(axis=1, keepdims=True), a[1].shape).copy())
+    assert _gradient_band_energy() < 0.9
