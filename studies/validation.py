@@ -310,8 +310,9 @@ def report(results: Results, out: Path, quick: bool) -> None:
              "column 'inertia ratio' is the largest kinetic energy / external work once the work exceeds 1 % of "
              "its final value. Supports and load act on one particle / node each: the earlier selection of the "
              "two particles either side of each point clamped the beam's rotation (issue 26) and made most of "
-             "the PM's apparent mesh dependence. The FEM crack band is driven by the band-averaged strain "
-             "(reference_fem/damage.py). The extra PM variants (printed softening modulus, beta = 4, DEM, fixed "
+             "the PM's apparent mesh dependence. The FEM crack band softens line by line, each quadrature point "
+             "driven by the band-averaged strain of its line across the band (reference_fem/damage.py; its "
+             "refinement on this beam, and why it converges from above: docs/model.md, the FEM crack band). The extra PM variants (printed softening modulus, beta = 4, DEM, fixed "
              "Ar) use the shipped law and the three coarser spacings."]
     rollers = rollers_table(df)
     if len(rollers):
