@@ -257,3 +257,16 @@ def test_the_law_stamp_enters_the_cache_key(monkeypatch):
     base = stencil_gen.digest(key)
     monkeypatch.setattr(Law, "stamp", property(lambda self: "another law source"))
     assert stencil_gen.digest(key) != base and LAWS["elastic"].stamp == "another law source"
+
+
+def test_a_law_with_state_on_a_wide_stencil_keeps_the_bond_list_and_says_why():
+    # its generated module would compile for minutes (stencil_gen.STATEFUL_MAX_OFFSETS); an elastic law keeps it
+    from particle.pm.stencil_gen import STATEFUL_MAX_OFFSETS
+    wide = {"beta": 16.0, "boundary": "ghost"}
+    scene = block_scene(nx=30, ny=12, solver=wide)
+    scene["materials"]["m"] = dict(CONCRETE)
+    model = build_model(parse_scene(scene))
+    assert model.choices["kernel"] == "bond_list"
+    reason = model.choices["kernel_fallback_reason"]
+    assert f"44 stencil offsets: a law with state is inlined once per offset, and above {STATEFUL_MAX_OFFSETS}" in reason
+    assert build_model(parse_scene(block_scene(nx=30, ny=12, solver=wide))).choices["kernel"] == "generated"

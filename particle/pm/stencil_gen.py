@@ -59,7 +59,11 @@ from .grid import BLOCK, Grid, GridGroup
 from .laws import get as get_law
 from .multistep import load_generated
 
-MAX_OFFSETS = 64        # offsets a one-word site mask holds (beta = 4 has 48)
+MAX_OFFSETS = 64        # offsets a one-word site mask holds (beta = 16 has 44)
+# A law with state is inlined once per offset, so its module's compile time grows with them (concrete, cold
+# numba cache: 34 s at 4 offsets (beta = 1), 52 s at 8 (beta = 4), 284 s at 44 (beta = 16)); above this many
+# offsets such a law runs the bond list instead.
+STATEFUL_MAX_OFFSETS = 12
 STATEFUL = ("elastoplastic", "elastoplastic_hardening", "concrete")    # laws with state the half-stencil
                                                                         # kernel runs (tested against the bond list)
 SOURCES = ("stencil_gen.py", "kernels.py", "grid_kernel.py", "grid.py")     # what a generated kernel is built from
@@ -110,6 +114,9 @@ def refusal(grid: Grid | None, group, corotational: bool, threaded: bool) -> str
         return "threads (the generated kernel is serial)"
     if law.code in STATELESS and len(group.par) != 1:
         return f"{len(group.par)} spring parameter rows in one group (the generated kernel takes one)"
+    if law.code in STATEFUL and grid is not None and len(grid.shift) > STATEFUL_MAX_OFFSETS:
+        return (f"{len(grid.shift)} stencil offsets: a law with state is inlined once per offset, and above "
+                f"{STATEFUL_MAX_OFFSETS} its generated module compiles for minutes (stencil_gen.STATEFUL_MAX_OFFSETS)")
     if grid is not None and len(grid.shift) > MAX_OFFSETS:
         return f"{len(grid.shift)} stencil offsets (a site mask holds {MAX_OFFSETS})"
     return ""

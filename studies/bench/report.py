@@ -162,13 +162,25 @@ def _met(met) -> str:
     return met if isinstance(met, str) else ("yes" if met else "no")
 
 
+def opening(targets: pd.DataFrame, state: str) -> str:
+    """The README's first paragraph: how many judged targets the run met, which it missed (measured against
+    target, from targets.csv) and whether the machine was quiet; at most three sentences."""
+    met = [str(m) in ("True", "yes") for m in targets["met"]]
+    judged = [str(m) not in ("no target",) for m in targets["met"]]
+    name = lambda m: m.split(" [")[0].split(", >=")[0].split(" (")[0]
+    missed = [f"{name(r['measure'])} ({r['kernel']}) {float(r['measured']):.3g} against {r['target']}"
+              for (_, r), ok, j in zip(targets.iterrows(), met, judged) if j and not ok]
+    return (f"This run met {sum(met)} of its {sum(judged)} judged targets; the machine was {state}. "
+            + (f"Missed: {'; '.join(missed)}." if missed else "Every judged target is met."))
+
+
 def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dict, t1: dict | None,
             big: dict | None, load: tuple[list[str], list[str]], path: Path, command: str = "python -m studies.bench",
             code: str = "unknown", sweep: dict | None = None, fem_lines: list[str] | None = None) -> None:
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
     one, two = triad[1], triad[2]
     text = [
-        "# Performance", "",
+        "# Performance", "", opening(targets, machine_state(list(load))), "",
         f"Run as `{command}` on code {code}. Load average (1, 5, 15 min) before the run: {' '.join(load[0])}; after "
         f"it: {' '.join(load[1])}: the machine was {machine_state(list(load))} (wall times and the two-thread "
         "speed-up mean something only on a quiet machine). "
