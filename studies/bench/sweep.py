@@ -32,18 +32,19 @@ def sweep_command(jobs: int, quick: bool) -> list[str]:
 def timed_sweep(jobs: int = 2, quick: bool = False, cmd: list[str] | None = None) -> dict:
     """One end-to-end run of `cmd` (default `sweep_command`) in a fresh temporary runs and reports folder;
     the row of sweep.csv. `studies_done` counts the reports whose headline.json says "done"."""
+    cmd = cmd or sweep_command(jobs, quick)
     tmp = Path(tempfile.mkdtemp(prefix="particle-vv-sweep-"))
     try:
         env = {**os.environ, "STUDIES_RUNS": str(tmp / "runs"), "STUDIES_REPORTS": str(tmp / "reports")}
         before = load_average()
         c0, t0 = children_cpu(), time.perf_counter()
-        code = subprocess.run(cmd or sweep_command(jobs, quick), cwd=ROOT, env=env).returncode
+        code = subprocess.run(cmd, cwd=ROOT, env=env).returncode
         wall, cpu = time.perf_counter() - t0, children_cpu() - c0
         after = load_average()
         done = sum('"done"' in f.read_text() for f in (tmp / "reports").glob("*/headline.json"))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return {"command": " ".join(["python", *(cmd or sweep_command(jobs, quick))[1:]]), "jobs": jobs,
+    return {"command": " ".join(["python", *cmd[1:]]), "jobs": jobs,
             "quick": quick, "exit_code": code, "studies_done": done, "wall_min": wall / 60, "cpu_min": cpu / 60,
             "load_before": " ".join(before), "load_after": " ".join(after), "target_min": TARGET_MIN,
             "met": "not judged (quick)" if quick else ("yes" if code == 0 and wall / 60 <= TARGET_MIN else "no")}
