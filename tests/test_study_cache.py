@@ -55,7 +55,8 @@ def test_a_report_accepts_the_runs_of_a_named_older_code_version_only(tmp_path, 
     assert run_cases("x", [CASE], CacheOnly(), progress=False, log=lambda s: None)["t1_short"] is None
     got = run_cases("x", [CASE], CacheOnly(["0ld0ld0ld0ld"]), progress=False, log=lambda s: None)["t1_short"]
     assert got is not None and got.key == f"{digest}-0ld0ld0ld0ld"
-    assert run_versions({"a": got}) == "code version 0ld0ld0ld0ld (hash of particle/ and reference_fem/)"
+    assert run_versions({"a": got}) == ("code version 0ld0ld0ld0ld (hash of the run's solver sources: particle/, and "
+                                              "reference_fem/ for the FEM)")
 
 
 class Isolated(Serial):
@@ -186,3 +187,19 @@ def test_warnings_that_differ_only_in_their_numbers_are_one_line():
                       "m: the lattice delivers G = 3.8e+10 where the scene sets 7.7e+10 (beta = 1)": 5})
     assert _grouped(warned) == [("m: the lattice delivers nu = 0 where the scene sets 0.3 (beta = 1)", 7, 2),
                                 ("m: the lattice delivers G = 3.8e+10 where the scene sets 7.7e+10 (beta = 1)", 5, 1)]
+
+
+@pytest.mark.verification
+def test_the_code_version_of_a_run_hashes_its_own_solver_sources_only(tmp_path, monkeypatch):
+    from studies.engine import cases
+    for pkg in ("particle", "reference_fem"):
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "m.py").write_text("x = 1\n")
+    monkeypatch.setattr(cases, "ROOT", tmp_path)
+    before = {m: cases.code_version(m) for m in ("pm", "dem", "fem")}
+    assert before["pm"] == before["dem"] != before["fem"]
+    (tmp_path / "reference_fem" / "m.py").write_text("x = 2\n")
+    fem_changed = {m: cases.code_version(m) for m in ("pm", "dem", "fem")}
+    assert fem_changed["pm"] == before["pm"] and fem_changed["fem"] != before["fem"]
+    (tmp_path / "particle" / "m.py").write_text("x = 2\n")
+    assert cases.code_version("pm") != before["pm"] and cases.code_version("fem") != fem_changed["fem"]

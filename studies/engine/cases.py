@@ -1,7 +1,8 @@
 """Study cases: a scene file plus overrides, its result, its cache key, and where runs and reports go.
 
 A `Case` is a scene file plus overrides. Its cache key hashes the resolved scene (`Scene.digest()`)
-and the code version (the sources of `particle/` and `reference_fem/`); a cached case is
+and the code version of its solver (the sources of the packages its run imports: `particle/`, and
+`reference_fem/` for the FEM, `solver_packages`), so a change to one solver keeps the other's runs; a cached case is
 `runs/cache/<key>/` holding `history.csv`, `summary.json` and `case.json`. Workers only compute and
 return arrays; the calling process writes the cache, so a remote Dask worker needs no shared disk.
 """
@@ -92,10 +93,18 @@ def run_cost_s(summary: dict) -> float:
 Results = dict[str, CaseResult | None]
 
 
-def code_version() -> str:
-    """Hash of every source file of the solvers (particle/, reference_fem/)."""
+def solver_packages(method: str) -> tuple[str, ...]:
+    """The repository packages a run of `method` imports: particle/ (the core, below every solver) and its
+    solver's package (`particle.core.solvers.REGISTRY`, imported on first use, so a run imports no other
+    solver: tests/test_layers.py)."""
+    from particle.core.solvers import REGISTRY
+    return tuple(dict.fromkeys(("particle", REGISTRY[method].split(".")[0])))
+
+
+def code_version(method: str) -> str:
+    """Hash of every source file of the packages a run of `method` imports (`solver_packages`)."""
     h = hashlib.sha256()
-    for pkg in ("particle", "reference_fem"):
+    for pkg in solver_packages(method):
         for path in sorted((ROOT / pkg).rglob("*.py")):
             h.update(str(path.relative_to(ROOT)).encode())
             h.update(path.read_bytes())
@@ -105,7 +114,8 @@ def code_version() -> str:
 def run_versions(results: Mapping[str, "CaseResult | None"]) -> str:
     """The code versions of the runs a report used (from their cache keys), as a sentence fragment."""
     vs = sorted({r.key.rsplit("-", 1)[-1] for r in results.values() if r is not None})
-    return f"code version{'s' if len(vs) > 1 else ''} {', '.join(vs)} (hash of particle/ and reference_fem/)"
+    return (f"code version{'s' if len(vs) > 1 else ''} {', '.join(vs)} (hash of the run's solver sources: "
+            "particle/, and reference_fem/ for the FEM)")
 
 
 def cache_key(scene: Scene, version: str) -> str:

@@ -3,6 +3,7 @@ result cached as `runs/cache/<key>/` (history.csv, summary.json, case.json) by t
 from __future__ import annotations
 
 import hashlib
+import functools
 import io
 import json
 import re
@@ -123,7 +124,7 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
     in one batch (a run that several studies need runs once), so that no worker waits for a study's
     last case; on_done(study, results) as soon as a study's cases are all in, in the order they finish."""
     log = log or (lambda s: print(s, flush=True))
-    version = code_version()
+    version_of = functools.cache(code_version)          # each solver's sources hashed once a sweep
     cache = runs_root() / "cache"
     side = getattr(executor, "at_once", 1)
     results: dict[str, dict] = {}
@@ -132,7 +133,7 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
         results[study] = {}
         for case in cases:
             scene = parse_scene(case.raw())
-            key = cache_key(scene, version)
+            key = cache_key(scene, version_of(scene.solver.method))
             frames_dir = runs_root() / study / case.name if case.frames else None
             hit = _read_cache(cache / key, case, scene, key, isolated, side)
             for old in getattr(executor, "versions", ()) if hit is None else ():

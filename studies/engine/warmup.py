@@ -62,7 +62,7 @@ def warm_kernels(cases: Sequence[Case], executor, log: Callable[[str], None] | N
     the first case per scene file and set of overrides that change the laws or kinematics (`KERNEL_FIELDS`)."""
     from particle.pm.model import build_model
     log = log or (lambda s: print(s, flush=True))
-    version, cache = code_version(), runs_root() / "cache"
+    version, cache = code_version("pm"), runs_root() / "cache"
     picks: dict[tuple, dict] = {}
     for case in cases:
         raw = case.raw()
