@@ -10,7 +10,8 @@ the fraction of the curve to 0.2 mm inside the envelope.
 The error split, per softening law (particle.core.softening: linear, exponential, fib Model Code 2010
 bilinear, Cornelissen et al. 1986; the paper's E, f_t, G_F, never fitted to the curve):
 - discretisation: each solver against its own finest run (PM D = 12.5 ... 0.78125 mm, FEM Q1 crack band
-  h = 3.125 ... 0.78125 mm, FEM Q2 h = 6.25 ... 1.5625 mm): |peak(D) - peak(finest)| / peak(finest);
+  h = 6.25 ... 1.5625 mm, FEM Q2 h = 6.25 and 3.125 mm: the same node spacings; finer meshes of two laws
+  in docs/model.md): |peak(D) - peak(finest)| / peak(finest);
 - verification: each solver's finest run against the cohesive-crack reference of the same law and
   supports (`cohesive_reference`: reference_fem/cohesive, Hillerborg's fictitious crack, Q2, h = 2.5 and
   1.25 mm);
@@ -43,8 +44,8 @@ DATA = ROOT / "studies" / "data" / "gregoire2013_b4_half_notched_load_cmod.csv" 
 SHIPPED_LAW = "bilinear"                          # the scene's law (its header gives the reason)
 SOLVERS = {                                        # solver -> (overrides, sizes coarse to fine)
     "PM": ((), (0.0125, 0.00625, 0.003125, 0.0015625, 0.00078125)),
-    "FEM Q1": (('solver.method="fem"', 'solver.fem_element="quad1"'), (0.003125, 0.0015625, 0.00078125)),
-    "FEM Q2": (('solver.method="fem"', 'solver.fem_element="quad2"'), (0.00625, 0.003125, 0.0015625)),
+    "FEM Q1": (('solver.method="fem"', 'solver.fem_element="quad1"'), (0.00625, 0.003125, 0.0015625)),
+    "FEM Q2": (('solver.method="fem"', 'solver.fem_element="quad2"'), (0.00625, 0.003125)),
 }
 EXTRA_SPACINGS = (0.0125, 0.00625, 0.003125)
 SHIPPED_D = 0.003125                              # m: the shipped scene's spacing (its run writes the frames pictured)

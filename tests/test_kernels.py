@@ -130,6 +130,9 @@ def test_benchmark_sweep_timing_runs_in_a_fresh_folder_and_reports_a_failure(tmp
     row = timed_sweep(cmd=[sys.executable, "-c", write])
     assert row["exit_code"] == 0 and row["studies_done"] == 1 and row["met"] == "yes" and row["wall_min"] > 0
     assert not any(scratch.iterdir())                   # its temporary folder is gone, nothing else touched
+    kept = timed_sweep(cmd=[sys.executable, "-c", write], reports=tmp_path / "kept")
+    assert kept["studies_done"] == 1 and (tmp_path / "kept" / "a" / "headline.json").is_file()
+    assert not any(scratch.iterdir())                   # the runs are temporary even when the reports stay
     failed = timed_sweep(cmd=[sys.executable, "-c", "raise SystemExit(3)"])
     assert failed["exit_code"] == 3 and failed["met"] == "no" and failed["studies_done"] == 0
     sweep_report(failed, tmp_path, _write_table)

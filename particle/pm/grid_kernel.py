@@ -150,6 +150,52 @@ def grid_forces_threaded(name, corot, threaded, keep, half, U, F, dt, lo, hi, sh
     raise NotImplementedError
 
 
+def image_forces(name, corot, keep, half, U, F, dt, images, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st,
+                 sn, tau):
+    """Compiled code only: add the forces of one group's image bonds at U into F, a bond list of their own
+    (acting on their real particle i only, kj = 0; `images` maps each to its position in the group, for
+    its state and stresses), and return their (stored, dissipated) energy [J]. Not inlined: one compiled
+    body per law (`name`) and kinematics (`corot`), shared by the structured kernel and every generated
+    one (which would otherwise compile the whole structured kernel for its image bonds)."""
+    raise NotImplementedError
+
+
+@overload(image_forces, prefer_literal=True)
+def _image_forces(name, corot, keep, half, U, F, dt, images, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st,
+                  sn, tau):
+    flags = literal_values(name, corot)
+    if flags is None:
+        return None
+    law, corot_ = flags
+    get_law(law)
+
+    def impl(name, corot, keep, half, U, F, dt, images, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st,
+             sn, tau):
+        e_stored = 0.0
+        e_dissipated = 0.0
+        for q in range(images.shape[0]):        # image bonds: their own list q (kj = 0: on i only)
+            b = images[q]                       # the bond's position in the group (state, stresses)
+            i, j = bi[q], bj[q]
+            eps, gam, nx, ny, arm = _bond_strain(corot_, U, i, j, sx[q], sy[q], sr[q], ex[q], ey[q], r0[q])
+            s_n, s_t = law_stress(law, b, pid[q], eps, gam, par, st, dt)
+            e_s, e_d = law_energy(law, b, pid[q], eps, gam, s_n, s_t, par, st)
+            fx, fy, m = _bond_force(half, A, r0[q], nx, ny, arm, s_n, s_t)
+            if keep:
+                sn[b] = s_n
+                tau[b] = s_t
+            vol = 0.5 * A * r0[q] * (ki[q] + kj[q])
+            e_stored += e_s * vol
+            e_dissipated += e_d * vol
+            F[i, 0] += ki[q] * fx
+            F[i, 1] += ki[q] * fy
+            F[i, 2] += ki[q] * m
+            F[j, 0] -= kj[q] * sx[q] * fx
+            F[j, 1] -= kj[q] * sy[q] * fy
+            F[j, 2] += kj[q] * sr[q] * m
+        return e_stored, e_dissipated
+    return impl
+
+
 def _grid_forces(name, corot, threaded, keep, half, U, F, dt, lo, hi, shift, gex, gey, gr0, gw, c, code, bond, images,
                  buf, bi, bj, ex, ey, r0, sx, sy, sr, ki, kj, pid, A, par, st, sn, tau):
     flags = literal_values(name, corot, threaded)
@@ -249,29 +295,8 @@ def _grid_forces(name, corot, threaded, keep, half, U, F, dt, lo, hi, shift, gex
                     F[k0 + a, 0] += acc[0, a]
                     F[k0 + a, 1] += acc[1, a]
                     F[k0 + a, 2] += acc[2, a]
-        e_stored = 0.0
-        e_dissipated = 0.0
-        for q in range(images.shape[0]):        # image bonds: their own list q (kj = 0: on i only)
-            b = images[q]                       # the bond's position in the group (state, stresses)
-            i, j = bi[q], bj[q]
-            eps, gam, nx, ny, arm = _bond_strain(corot_, U, i, j, sx[q], sy[q], sr[q], ex[q], ey[q], r0[q])
-            s_n, s_t = law_stress(law, b, pid[q], eps, gam, par, st, dt)
-            e_s, e_d = law_energy(law, b, pid[q], eps, gam, s_n, s_t, par, st)
-            fx, fy, m = _bond_force(half, A, r0[q], nx, ny, arm, s_n, s_t)
-            if keep:
-                sn[b] = s_n
-                tau[b] = s_t
-            vol = 0.5 * A * r0[q] * (ki[q] + kj[q])
-            e_stored += e_s * vol
-            e_dissipated += e_d * vol
-            F[i, 0] += ki[q] * fx
-            F[i, 1] += ki[q] * fy
-            F[i, 2] += ki[q] * m
-            F[j, 0] -= kj[q] * sx[q] * fx
-            F[j, 1] -= kj[q] * sy[q] * fy
-            F[j, 2] += kj[q] * sr[q] * m
-        es[nblk] = e_stored
-        ed[nblk] = e_dissipated
+        es[nblk], ed[nblk] = image_forces(name, corot, keep, half, U, F, dt, images, bi, bj, ex, ey, r0, sx, sy, sr,
+                                          ki, kj, pid, A, par, st, sn, tau)
         return es.sum(), ed.sum()
     return impl
 

@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sweep", action="store_true", help="only the full sweep timed end to end (`python -m studies "
                     "run all` from an empty run cache; with --quick the quick sweep), into OUT/sweep*")
     ap.add_argument("--jobs", type=int, default=2, help="workers of the --sweep run (default 2, the target's cores)")
+    ap.add_argument("--sweep-reports", default=None, help="where the --sweep run's reports go and stay (e.g. "
+                    "reports, to regenerate the committed reports with the timed run; default: a temporary folder, "
+                    "removed)")
     ap.add_argument("--materials", default="elastic", help="comma-separated block materials of --stencil (elastic, "
                     "elastoplastic, softening: kernels.MATERIALS)")
     ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
@@ -76,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.stencil:
         return _stencil(args, out, cli)
     if args.sweep:
-        row = timed_sweep(args.jobs, args.quick)
+        row = timed_sweep(args.jobs, args.quick, reports=args.sweep_reports)
         sweep_report(row, out, _write_table)
         print(f"  sweep: {row['wall_min']:.1f} min wall, {row['cpu_min']:.1f} min CPU, exit code {row['exit_code']}; "
               f"wrote {out}", file=sys.stderr)
