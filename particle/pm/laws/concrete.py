@@ -59,10 +59,10 @@ def concrete_stress(b, p, eps, gam, par, st, dt):
 def _concrete_update(eps, gam, E, G, ft, fc, Es, c0, tanphi, cres, fades, law, ep, k, gp, failed, w, t_last):
     """`concrete_stress` on scalars: (sigma, tau) and the new state (ep, k, gp, failed, w)."""
     ee = eps - ep
+    if ee > k and ee >= 0.0:
+        k = ee
+    env, _ = _envelope(k, E, ft, Es, law)      # once: the stress and the cohesion's fading share it
     if ee >= 0.0:
-        if ee > k:
-            k = ee
-        env, _ = _envelope(k, E, ft, Es, law)
         s = env / k * ee if k > 0.0 else 0.0
     else:
         s = E * ee
@@ -75,7 +75,7 @@ def _concrete_update(eps, gam, E, G, ft, fc, Es, c0, tanphi, cres, fades, law, e
     if ft <= 0.0:                               # no tensile strength (a cut weakened to 0): no cohesion
         c = 0.0
     elif fades > 0.0 and k > ft / E:            # cohesion fades with the tensile softening
-        c *= _envelope(k, E, ft, Es, law)[0] / ft
+        c *= env / ft
     lim = c - s * tanphi
     if lim < 0.0:
         lim = 0.0
