@@ -1,7 +1,7 @@
 """Scene selections on the FEM nodes: supports (at rest or moving), symmetry planes, loads, initial velocities.
 
-Selections act on the in-plane position (x, y); in 3D every node through the thickness at that
-position is selected. point -> the one in-plane node position nearest to the point; box -> nodes inside
+Selections act on the in-plane position (x, y) of the nodes of material elements (not a notch's slot,
+notches.slot); in 3D every node through the thickness at that position is selected. point -> the one in-plane node position nearest to the point; box -> nodes inside
 (inclusive); edge -> nodes on the outer edge (of `body`, else of the bodies' bounding box) whose
 coordinate along the edge lies in `span` (inclusive, tolerance 1e-9 of the model size); a zero-length
 span -> the one node position of that edge nearest to the point. A point acts as one point: holding
@@ -51,10 +51,10 @@ def select_nodes(fm: FemMesh, sel: Selection, scene: Scene) -> np.ndarray:
     """Indices of the nodes a selection picks (sorted, unique)."""
     xy = fm.nodes[:, :2]
     tol = _tol(scene)
-    ok = np.ones(len(xy), bool)
+    ok = fm.solid_nodes
     if sel.body:
         x0, y0, x1, y1 = _box(scene, sel.body)
-        ok = (xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol) & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol)
+        ok &= (xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol) & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol)
     if sel.kind == "point":
         pick = _nearest_position(xy, np.where(ok, np.hypot(*(xy - np.asarray(sel.point)).T), np.inf), tol)
     elif sel.kind == "box":

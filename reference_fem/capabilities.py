@@ -30,7 +30,8 @@ TABLE: dict[str, tuple[str, str]] = {
                                    "in shear and compression") for k in CONCRETE_REFUSED},
     "supports.kind=fixed": (CONDITIONAL, "on an edge or a box of several node positions (translations); on a "
                             "single point or one node position refused: a node holds no rotation"),
-    "notches": (HONOURED, "mesh split along mesh lines (notches.py); other segments refused there"),
+    "notches": (HONOURED, "mesh split along mesh lines (notches.py), in a regularised crack band a slot of the "
+                "two elements beside the line (notches.slot); other segments refused there"),
     "weaken": (CONDITIONAL, "only when every material is elastic (a strength factor then changes nothing)"),
     "solver.kinematics": (REFUSED, "small strain only"),
     **{f"solver.{k}": (NOT_APPLICABLE, "the particle method's discretisation: no meaning for a mesh")

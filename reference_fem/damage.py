@@ -24,11 +24,20 @@ did not have and dissipated r^2 of their G_F share, r their strain over the driv
 under the gradient of tests/test_fem_crackband.py; on B4 Q1 at h = 3.125 mm the band dissipated 0.76 of
 what its kappa called for, and Q1 and Q2 extrapolated to peaks 4 % apart. Before that, the most
 stressed point drove the element: issue 26.)
-What this leaves, at O(h): the notch tip's node is shared, so the band's opening at its root, smeared
-over 2 h, is taken up by the two elements beside the notch just below its tip, which stretch and
-soften as single-element bands (on B4 19-29 % of the dissipation at h = 6.25 mm, halving with h; the
-cohesive reference has no such energy), and the band's width 2 h: both raise the peak, which falls
-towards the cohesive reference as h falls (docs/model.md, the FEM crack band).
+The notch: a zero-width cut shares its tip node, so the band's opening at its root, smeared over 2 h,
+was taken up by the two elements beside the notch just below its tip, which stretched and softened as
+one-element bands (on B4 Q1 at h = 6.25 mm 28 % of the dissipation to CMOD 0.08 mm; the peaks 4-6 %
+above the cohesive reference at the finest meshes). In this model a notch is a fully open crack and a
+crack is a band 2 h wide, so a notch is a slot of the two elements either side of its line, void (no
+stress, no mass; notches.slot): the pair band beyond the tip starts from its flat bottom, and nothing
+beside the notch softens (none of the dissipation outside the band, tested). The slot's width 2 h is
+O(h) and falls to the zero-width notch with h; on B4 it lowers the load at CMOD 0.01 mm by 8 / 4 / 1.4 %
+below the cohesive reference at Q1 h = 6.25 / 3.125 / 1.5625 mm (the cut: 37 / 18 / 9 % above).
+What this leaves (B4, linear law, docs/model.md, the FEM crack band): Q1 and Q2 within 0.9 % of each
+other from h = 6.25 mm on (at their finest, Q1 h = 0.78125 mm 1339.0 N, Q2 1.5625 mm 1338.6 N, 0.03 %;
+Q2 at h = 12.5 mm is no mesh for it: its band, 25 mm, is the whole ligament), not in the asymptotic
+range (the peaks move within 0.35 % / 0.58 %, at no one rate), 0.7 % below the cohesive reference at the
+finest: a model-form difference of the band, not separated.
 Uniaxial softening curve s(kappa) = (1 - d) E kappa, e0 = ft / E, one of the scene's laws
 (`particle.core.softening`: linear, exponential, the bilinear law of fib Model Code 2010 5.1.5.2, the
 curve of Cornelissen, Hordijk & Reinhardt 1986), in the band strain beyond the peak:

@@ -39,6 +39,7 @@ class FemMesh:
     body_names: list[str]
     qp: np.ndarray           # (n_elements * n_qp, dim) quadrature point coordinates
     qp_ref: np.ndarray       # (dim, n_qp) reference coordinates of the Gauss rule on [0, 1]^dim
+    void: np.ndarray | None = None   # (n_elements,) True: no material (a notch's slot, notches.slot)
 
     @property
     def n_nodes(self) -> int:
@@ -55,6 +56,18 @@ class FemMesh:
     @property
     def n_qp(self) -> int:
         return self.qp_ref.shape[1]
+
+    @property
+    def solid(self) -> np.ndarray:
+        """(n_elements,) True where the element holds material (not `void`)."""
+        return np.ones(self.n_elements, bool) if self.void is None else ~self.void
+
+    @property
+    def solid_nodes(self) -> np.ndarray:
+        """(n_nodes,) True on the nodes of a material element: the only ones a selection or probe picks."""
+        out = np.zeros(self.n_nodes, bool)
+        out[self.conn[self.solid].ravel()] = True
+        return out
 
 
 def gauss_rule(dim: int, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -7,6 +7,15 @@ the segment inside the bodies (the notch tip) keeps its node, an end on the oute
 so the cut reaches the surface. The structured meshes are axis-aligned: a notch must run along a mesh
 line (x or y = a vertex coordinate) with both ends on vertices; any other segment is refused by name
 (the mesh cannot represent it without remeshing).
+
+Where the crack band acts (concrete with a regularised softening law, damage.py) a notch is a fully
+open crack, and a crack is a band of width h_b = 2 h on a mesh line (tip_pairs): `slot` makes the two
+elements either side of the notch's line along the notch void (no material: no stress, no mass), so
+the notch is a slot 2 h wide with a flat bottom at the tip, the pair band beyond the tip starts from
+that bottom across its whole width, and no element beside the notch takes up the band's opening (with
+the zero-width cut the tip node was shared, and the two elements beside the notch below it stretched
+and softened as one-element bands: issue 26). The slot's width is O(h): it converges to the
+zero-width notch as h -> 0. Elastic and J2 materials (and reference_fem/lefm.py) keep the cut.
 """
 from __future__ import annotations
 
@@ -80,20 +89,37 @@ def split(fm: FemMesh, scene: Scene) -> FemMesh:
     return dataclasses.replace(fm, nodes=nodes, conn=conn)
 
 
+def beside(fm: FemMesh, notch: Notch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, off, near) per element: its centroid's coordinate along the notch from its start, its offset
+    across (positive side n), and True where the centroid lies half an element from the notch's line."""
+    centroid = fm.nodes[fm.conn, :2].mean(axis=1)
+    a, b = np.asarray(notch.start), np.asarray(notch.end)
+    t = (b - a) / np.hypot(*(b - a))
+    n = np.array([t[1], -t[0]])
+    s, off = (centroid - a) @ t, (centroid - a) @ n
+    return s, off, np.abs(np.abs(off) - 0.5 * fm.h) <= 1e-6 * fm.h
+
+
+def slot(fm: FemMesh, scene: Scene, banded: np.ndarray) -> FemMesh:
+    """The mesh with the elements either side of each notch's line along the notch void, where the
+    element's body is `banded` (its material a regularised crack band; per body, fm.body_names order)."""
+    void = np.zeros(fm.n_elements, bool) if fm.void is None else fm.void.copy()
+    for notch in scene.notches.values():
+        s, _, near = beside(fm, notch)
+        void |= near & (s > 0.0) & (s < np.hypot(*np.subtract(notch.end, notch.start))) & banded[fm.body]
+    return dataclasses.replace(fm, void=void) if void.any() else fm
+
+
 def tip_pairs(fm: FemMesh, scene: Scene) -> np.ndarray:
     """(n, 2) element pairs straddling the line of a notch beyond its tip (inside the bodies): the crack that
     runs on from the tip along that mesh line has the two elements either side as its band (width 2 h,
     one damage value), so the band is centred on the line and the mirror-symmetric solution is not
     split between two one-element bands (damage.py)."""
-    centroid = fm.nodes[fm.conn, :2].mean(axis=1)
     out = []
     for notch in scene.notches.values():
         a, b = np.asarray(notch.start), np.asarray(notch.end)
         length = np.hypot(*(b - a))
-        t = (b - a) / length
-        n = np.array([t[1], -t[0]])
-        s, off = (centroid - a) @ t, (centroid - a) @ n
-        near = np.abs(np.abs(off) - 0.5 * fm.h) <= 1e-6 * fm.h
+        s, off, near = beside(fm, notch)
         for tip, beyond in ((b, s > length), (a, s < 0.0)):
             if not _interior(scene, tip, fm.h):
                 continue

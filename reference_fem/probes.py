@@ -1,4 +1,5 @@
-"""Scene probes as functions of the FEM state.
+"""Scene probes as functions of the FEM state. A probe reads the nearest nodes or points of material
+elements (a notch's slot, notches.slot, holds none).
 
 - displacement / velocity at a point: mean over the nodes nearest to it (in 3D: through the thickness).
 - rotation: (dv/dx - du/dy) / 2 at the nearest quadrature point(s).
@@ -50,8 +51,9 @@ def voigt_index(dim: int, comp: str) -> int:
     return {"xx": 0, "yy": 1, "xy": 2 if dim == 2 else 3}[comp]
 
 
-def _nearest(points: np.ndarray, at, tol: float) -> np.ndarray:
-    d = np.hypot(*(points[:, :2] - np.asarray(at)).T)
+def _nearest(points: np.ndarray, at, tol: float, solid: np.ndarray) -> np.ndarray:
+    """The points nearest to `at` (in-plane) among those `solid` (of material elements)."""
+    d = np.where(solid, np.hypot(*(points[:, :2] - np.asarray(at)).T), np.inf)
     return np.flatnonzero(d <= d.min() + tol)
 
 
@@ -87,7 +89,7 @@ def _opening_row(fm: FemMesh, probe: Probe, tol: float) -> np.ndarray:
     e = np.subtract(p2, p1) / np.hypot(*np.subtract(p2, p1))
     comp = {"x": (1.0, 0.0), "y": (0.0, 1.0), "normal": tuple(e)}[probe.component]
     row = np.zeros(fm.n_dofs)
-    ends = [_nearest(fm.nodes, pt, tol) for pt in (p1, p2)]
+    ends = [_nearest(fm.nodes, pt, tol, fm.solid_nodes) for pt in (p1, p2)]
     if np.array_equal(np.sort(ends[0]), np.sort(ends[1])):
         raise SceneError(f"probes.{probe.name}.between", [list(p1), list(p2)], "both points are nearest the same "
                          f"node(s): the opening would read 0; put them at least a node spacing apart")
@@ -134,18 +136,19 @@ def probe_map(fm: FemMesh, probes: dict[str, Probe], B: sp.csr_matrix, w: np.nda
     n_rigid = RECORD * len(scene.rigid) if scene is not None else 0
     offsets = np.cumsum([0, nd, nd, nq, nq, nd, nd, len(ENERGIES), n_rigid])
     at = dict(zip(BLOCKS, offsets[:-1]))
+    solid_qp = np.repeat(fm.solid, fm.n_qp)
     rows = []
     for name, p in probes.items():
         row = np.zeros(offsets[-1])
         if p.body is not None:                # a rigid body's record
             row[at["rigid"] + record_entry(scene, p)] = 1.0
         elif p.kind in ("displacement", "velocity"):
-            dofs = fm.dim * _nearest(fm.nodes, p.at, tol) + {"x": 0, "y": 1}[p.component]
+            dofs = fm.dim * _nearest(fm.nodes, p.at, tol, fm.solid_nodes) + {"x": 0, "y": 1}[p.component]
             row[at["u" if p.kind == "displacement" else "v"] + dofs] = 1.0 / len(dofs)
         elif p.kind == "rotation":
-            row[at["u"]:at["u"] + nd] = _spin_row(fm, grads, _nearest(fm.qp, p.at, tol)).toarray().ravel()
+            row[at["u"]:at["u"] + nd] = _spin_row(fm, grads, _nearest(fm.qp, p.at, tol, solid_qp)).toarray().ravel()
         elif p.kind in ("bond_stress", "particle_stress", "bond_strain"):
-            qps = _nearest(fm.qp, p.at, tol)
+            qps = _nearest(fm.qp, p.at, tol, solid_qp)
             c = voigt_index(fm.dim, COMPONENT[p.component])
             f = (0.5 if c >= fm.dim else 1.0) if p.kind == "bond_strain" else 1.0
             row[at["eps" if p.kind == "bond_strain" else "sigma"] + ncomp * qps + c] = f / len(qps)

@@ -69,7 +69,7 @@ class Model:
     omega_max: float
     dt: float
     steps: int
-    fixed: np.ndarray = None      # (n_dofs,) held DOFs (supports, symmetry planes)
+    fixed: np.ndarray = None      # (n_dofs,) held DOFs (supports, symmetry planes, a slot's own nodes)
     motions: list = None          # boundary.Motion of the moving supports
     supports: dict = None         # support name -> direction -> held DOFs
     contact: FemContact | None = None   # rigid bodies in contact with the boundary nodes (contact.py)
@@ -87,7 +87,7 @@ def _groups(scene: Scene, fm: FemMesh) -> list[Group]:
     merged: dict[str, Group] = {}
     for k, name in enumerate(fm.body_names):
         mat = scene.materials[scene.bodies[name].material]
-        qps = np.flatnonzero(np.repeat(fm.body == k, fm.n_qp))
+        qps = np.flatnonzero(np.repeat((fm.body == k) & fm.solid, fm.n_qp))
         if mat.name in merged:
             merged[mat.name].qps = np.concatenate([merged[mat.name].qps, qps])
             continue
@@ -106,9 +106,16 @@ def _groups(scene: Scene, fm: FemMesh) -> list[Group]:
             g.pairs = pairs[(pairs >= 0).all(axis=1)]
             g.law_pair = damage.softening(g.material, 2.0 * fm.h) if len(g.pairs) else None
             g.lines = damage.band_lines(fm.qp[:fm.n_qp])
-    if len(groups) == 1:
+    if len(groups) == 1 and fm.void is None:
         groups[0].qps = slice(None)
     return groups
+
+
+def banded(scene: Scene, fm: FemMesh) -> np.ndarray:
+    """Per body (fm.body_names): True where its material softens in a regularised crack band (damage.py)."""
+    mats = [scene.materials[scene.bodies[n].material] for n in fm.body_names]
+    return np.array([not scene.solver.elastic and m.model == "concrete" and damage.fracture_energy(m)[1]
+                     for m in mats], bool)
 
 
 def time_step(scene: Scene, omega: float) -> tuple[float, int]:
@@ -131,23 +138,26 @@ def time_step(scene: Scene, omega: float) -> tuple[float, int]:
 
 
 def build_model(scene: Scene, threads: int = 1, resume: bool = False) -> Model:
-    """Mesh (split along the notches), operators, supports, loads and the stable time step of a scene;
-    refuses first whatever the FEM does not implement (its capability table)."""
+    """Mesh (split along the notches; a slot where the crack band acts, notches.slot), operators, supports,
+    loads and the stable time step of a scene; refuses first whatever the FEM does not implement (its
+    capability table)."""
     capabilities.CAPABILITIES["fem"].check(scene, threads, resume)
     if scene.solver.dt is None and scene.solver.safety > MAX_SAFETY:
         raise SceneError("solver.safety", scene.solver.safety, f"must be <= {MAX_SAFETY} for the FEM reference "
                          "(dt = safety * 2/omega_max)")
     fm = notches.split(build_mesh(scene), scene)
+    fm = notches.slot(fm, scene, banded(scene, fm))
     groups = _groups(scene, fm)
     B = operators.strain_operator(fm)
     w = operators.qp_weights(fm)
     rho = np.array([scene.materials[scene.bodies[n].material].density for n in fm.body_names])[fm.body]
-    m = operators.lumped_mass(fm, rho * scene.solver.mass_scaling)
+    m = operators.lumped_mass(fm, rho * fm.solid * scene.solver.mass_scaling)
     fixed = boundary.fixed_dofs(fm, scene)
     if fixed.all():
         raise SceneError("supports", list(scene.supports), "hold every dof of every node: nothing can move")
+    fixed |= np.repeat(~fm.solid_nodes, fm.dim)          # a slot's own nodes: no mass, no force, held at rest
     motions = boundary.motions(fm, scene)
-    D_qp = np.empty((len(w),) + groups[0].D.shape)
+    D_qp = np.zeros((len(w),) + groups[0].D.shape)       # a slot's points: no stiffness
     for g in groups:
         D_qp[g.qps] = g.D
     omega = operators.omega_max(operators.stiffness(B, D_qp, w), m, ~fixed)
@@ -155,7 +165,7 @@ def build_model(scene: Scene, threads: int = 1, resume: bool = False) -> Model:
     if contact is not None:
         omega = contact.omega(omega)
     dt, steps = time_step(scene, omega)
-    minv = np.where(fixed, 0.0, 1.0 / m)
+    minv = np.where(fixed, 0.0, 1.0 / np.where(fixed, 1.0, m))
     v0 = boundary.initial_velocity(fm, scene) * (minv > 0)
     return Model(fm, B, B.T.tocsr(), w, m, minv, boundary.load_vectors(fm, scene), v0, groups, omega, dt, steps,
                  fixed, motions, boundary.support_dofs(fm, scene), contact)
@@ -234,6 +244,8 @@ class FemStepper:
         self.ncomp = NCOMP[fm.dim]
         inelastic = any(g.kind != "elastic" for g in model.groups)
         self.st = PlasticState(len(w), self.ncomp, model.groups, fm.n_qp) if inelastic else None
+        if self.st is not None and self.st.damage is not None:
+            self.st.damage[np.repeat(~fm.solid, fm.n_qp)] = 1.0      # a slot shows as fully cracked
         self.u, self.v = np.zeros(fm.n_dofs), model.v0.copy()
         self.vh = self.v.copy()
         self.du = np.zeros_like(self.u)
@@ -418,6 +430,7 @@ def _choices(scene: Scene, model: Model, python: str) -> dict:
     the step: compiled, or Python and why)."""
     out: dict[str, Any] = {"elastic": scene.solver.elastic, "mass_scaling": scene.solver.mass_scaling,
                            "notches": list(scene.notches), "element_edge_m": model.fm.h,
+                           "notch_slot_elements": int((~model.fm.solid).sum()),
                            "step": f"python: {python}" if python else "compiled"}
     for g in model.groups:
         c: dict[str, Any] = {"law": g.kind}
