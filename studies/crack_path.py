@@ -299,7 +299,7 @@ def _damage_figure(draw, tip, kink: float, path: Path) -> None:
     nrow = -(-n // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.6 * nrow), sharex=True, sharey=True, squeeze=False)
     for ax in axes.flat[n:]:
-        ax.axis("off")
+        fig.delaxes(ax)                          # a panel without a case is no axes
     for ax, (case, m) in zip(axes.flat, draw):
         seg, w = m["_segments"], m["_weights"]
         shade = w / w.max() if len(w) and w.max() > 0 else np.zeros(len(w))

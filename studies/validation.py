@@ -364,7 +364,7 @@ def _figure(curves: dict, env: pd.DataFrame, path: Path) -> None:
     rows = int(np.ceil(len(names) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False, sharex=True, sharey=True)
     for ax in axes.ravel()[len(names):]:
-        ax.axis("off")
+        fig.delaxes(ax)                          # a panel without a curve is no axes
     for ax, name in zip(axes.ravel(), names):
         ax.fill_between(1e3 * env["cmod"], env["lo"], env["hi"], color="0.8", label="measured envelope")
         for (v, D, rate), (cm, load) in sorted(curves.items(), key=lambda kv: (-kv[0][1], -kv[0][2])):

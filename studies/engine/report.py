@@ -70,7 +70,7 @@ def history_figure(panels: Sequence[tuple[str, Sequence[dict]]], path: Path, yla
     nrows = -(-len(panels) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.8 * nrows), squeeze=False)
     for ax in axes.flat[len(panels):]:
-        ax.axis("off")
+        fig.delaxes(ax)                          # a panel without curves is no axes (tests/test_figures.py)
     for ax, (title, curves) in zip(axes.flat, panels):
         for c in curves:
             c = dict(c)
