@@ -185,9 +185,12 @@ def verdict(peak: float, env: pd.DataFrame | None = None) -> tuple[bool, float]:
 
 
 def metrics(cmod: np.ndarray, load: np.ndarray, env: pd.DataFrame | None = None) -> dict:
-    """Peak load and its CMOD, the verdict (`verdict`), and for information the loads at CMOD 0.05 and
-    0.1 mm, the work of fracture to CMOD_MAX and the fraction of the curve to CMOD_MAX inside the envelope
-    (uniform CMOD grid, the curve taken along its running-maximum CMOD)."""
+    """Peak load and its CMOD, the verdict (`verdict`), the peak's sampling spread (the recorded peak against
+    the larger peak of every other record, even or odd: the load spikes at single records where a spring or
+    element cracks, so the largest recorded load depends on the recording interval by about this much),
+    and for information the loads at CMOD 0.05 and 0.1 mm, the work of fracture to CMOD_MAX and the
+    fraction of the curve to CMOD_MAX inside the envelope (uniform CMOD grid, the curve taken along its
+    running-maximum CMOD)."""
     env = measured() if env is None else env
     k = int(np.argmax(load))
     grid = np.linspace(0.0, CMOD_MAX, 401)[1:]
@@ -198,7 +201,9 @@ def metrics(cmod: np.ndarray, load: np.ndarray, env: pd.DataFrame | None = None)
     reach = c[-1] >= CMOD_MAX
     upto = c <= CMOD_MAX
     ok, err = verdict(float(load[k]), env)
+    halves = min(load[0::2].max(), load[1::2].max()) if len(load) > 1 else load[k]
     return {"peak [N]": float(load[k]), "CMOD at peak [mm]": 1e3 * float(cmod[k]), "peak in band": ok,
+            "peak sampling spread [%]": 100 * float(load[k] - halves) / float(load[k]),
             "peak at the run's end": bool(c[k] >= 0.95 * c[-1]),
             "model-form error [%]": 100 * err,
             "load at 0.05 mm [N]": float(np.interp(0.05e-3, c[keep], load[keep])),
@@ -312,9 +317,14 @@ def report(results: Results, out: Path, quick: bool) -> None:
              "its final value. Supports and load act on one particle / node each: the earlier selection of the "
              "two particles either side of each point clamped the beam's rotation (issue 26) and made most of "
              "the PM's apparent mesh dependence. The FEM crack band softens line by line, each quadrature point "
-             "driven by the band-averaged strain of its line across the band (reference_fem/damage.py; its "
-             "refinement on this beam, and why it converges from above: docs/model.md, the FEM crack band). The extra PM variants (printed softening modulus, beta = 4, DEM, fixed "
-             "Ar) use the shipped law and the three coarser spacings."]
+             "driven by the band-averaged strain of its line across the band, and a notch is a slot of the two "
+             "elements either side of its line (reference_fem/damage.py, notches.slot; its refinement on this "
+             "beam, Q1 to 0.78125 mm and Q2 to 1.5625 mm: docs/model.md, the FEM crack band). The extra PM "
+             "variants (printed softening modulus, beta = 4, DEM, fixed Ar) use the shipped law and the three "
+             "coarser spacings. The peak is the largest recorded load (every 10 steps); the load spikes at single "
+             "records where springs or elements crack, so the peak carries a sampling uncertainty, the column "
+             f"'peak sampling spread' (largest of the finest runs: {split_spread(df)}), beside its "
+             "discretisation error."]
     rollers = rollers_table(df)
     if len(rollers):
         write_table(rollers, out, "rollers")
@@ -329,6 +339,14 @@ def report(results: Results, out: Path, quick: bool) -> None:
                                                                     out), f"runs/{NAME}/{_label(f'PM {SHIPPED_LAW}', SHIPPED_D)}")],
                  notes=notes, commands=[f"particle run studies/scenes/{SCENE} --out runs/{NAME}/shipped"],
                  headline=finding, summary=summary(out))
+
+
+def split_spread(df: pd.DataFrame) -> str:
+    """The largest peak sampling spreads [%] of the finest runs (each variant's at the scene's rate), the
+    two largest with their variants, as text."""
+    base = df[df["rate [mm/s]"] == 1e3 * RATE]
+    fine = base.loc[base.groupby("variant")["D [mm]"].idxmin()].nlargest(2, "peak sampling spread [%]")
+    return ", ".join(f"{r['variant']} {fmt(r['peak sampling spread [%]'])} %" for _, r in fine.iterrows())
 
 
 def error_split(df: pd.DataFrame) -> pd.DataFrame:
@@ -351,6 +369,7 @@ def error_split(df: pd.DataFrame) -> pd.DataFrame:
                     "cohesive reference uncertainty [%]": ref["uncertainty [%]"] if ref else float("nan"),
                     "against cohesive reference [%]": (100 * (fine["peak [N]"] - ref["peak [N]"]) / ref["peak [N]"]
                                                        if ref else float("nan")),
+                    "peak sampling spread [%]": fine["peak sampling spread [%]"],
                     "CMOD at peak [mm]": fine["CMOD at peak [mm]"], "peak in band": fine["peak in band"],
                     "model-form error [%]": fine["model-form error [%]"],
                     "peak at the run's end": fine["peak at the run's end"]})
