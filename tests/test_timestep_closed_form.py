@@ -107,7 +107,12 @@ def test_random_scenes_dt_never_above_the_arpack_limit_and_within_the_margin():
     kinds = set()
     for _ in range(20):
         scene, across = _random_scene(rng)
-        kinds.add(check(build_model(parse_scene(scene)), across)[0])
+        model = build_model(parse_scene(scene))
+        # the bond-list kernel: its forces are the generated kernel's to round-off (test_generated_kernels.py),
+        # and it compiles once per law, where a generated kernel compiles once per stencil (these scenes draw
+        # eight: 78 s of the CI run on a cold cache went to compiling them)
+        model.use_kernel("bond_list")
+        kinds.add(check(model, across)[0])
     assert kinds == {"closed form", "run"}           # both paths exercised
 
 
