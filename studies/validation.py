@@ -323,7 +323,7 @@ def report(results: Results, out: Path, quick: bool) -> None:
              "variants (printed softening modulus, beta = 4, DEM, fixed Ar) use the shipped law and the three "
              "coarser spacings. The peak is the largest recorded load (every 10 steps); the load spikes at single "
              "records where springs or elements crack, so the peak carries a sampling uncertainty, the column "
-             f"'peak sampling spread' (largest of the finest runs: {split_spread(df)}), beside its "
+             f"'peak sampling spread' (largest of the finest runs: {split_spread(split)}), beside its "
              "discretisation error."]
     rollers = rollers_table(df)
     if len(rollers):
@@ -341,12 +341,11 @@ def report(results: Results, out: Path, quick: bool) -> None:
                  headline=finding, summary=summary(out))
 
 
-def split_spread(df: pd.DataFrame) -> str:
-    """The largest peak sampling spreads [%] of the finest runs (each variant's at the scene's rate), the
-    two largest with their variants, as text."""
-    base = df[df["rate [mm/s]"] == 1e3 * RATE]
-    fine = base.loc[base.groupby("variant")["D [mm]"].idxmin()].nlargest(2, "peak sampling spread [%]")
-    return ", ".join(f"{r['variant']} {fmt(r['peak sampling spread [%]'])} %" for _, r in fine.iterrows())
+def split_spread(split: pd.DataFrame) -> str:
+    """The two largest peak sampling spreads [%] of the finest runs (the `error_split` table), with their
+    variants, as text."""
+    top = split.nlargest(2, "peak sampling spread [%]")
+    return ", ".join(f"{r['variant']} {fmt(r['peak sampling spread [%]'])} %" for _, r in top.iterrows())
 
 
 def error_split(df: pd.DataFrame) -> pd.DataFrame:
