@@ -76,8 +76,8 @@ def run_studies(names: list[str], quick: bool, executor, cache_only: bool = Fals
         if cache_only:
             alone = executor
         else:
-            jobs = executor.jobs if quick and isinstance(executor, Pool) else 1   # the quick sweep: side by side
-            warn(f"{name}: one fresh process per case, {'serially' if jobs == 1 else f'{jobs} at once (quick sweep)'}"
+            jobs = executor.jobs if isinstance(executor, Pool) else 1     # --jobs N: N side by side, one a core
+            warn(f"{name}: one fresh process per case, {'serially' if jobs == 1 else f'{jobs} at once'}"
                  ", for honest time and memory")
             alone = Pool(jobs, isolated=True)
         results = run_cases(name, cases, alone, isolated=True, progress=progress)

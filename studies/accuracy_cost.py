@@ -1,8 +1,8 @@
 """What accuracy costs: error against the converged reference versus wall time and peak memory.
 
 Particle method (several N and beta), DEM and the FEM reference (several elements and meshes), all
-timed in the same sweep, serially, each case in a fresh process after a warm-up (compiled kernels
-loaded), so that time (set-up + time loop) and peak memory (max RSS of that process) are comparable.
+timed in the same sweep, each case in a fresh process after a warm-up (compiled kernels loaded), as
+many at once as the sweep's --jobs (one a core), so that time (set-up + time loop) and peak memory (max RSS of that process) are comparable.
 Elastic T1: reference = Timoshenko series, error = max(|peak error|, |period error|).
 Elasto-plastic T1 (T2 scene): reference = the finest FEM, error = max(|peak error|, |residual error| / reference peak).
 The particle method runs as printed (shear term G/2 on the beta = 1 lattice) and corrected (`solver.shear_factor = 2`).
@@ -195,8 +195,9 @@ def report(results: Results, out: Path, quick: bool) -> None:
     base = min(float(results[c.name].summary["peak_memory_mb"]) for c in cases(quick) if results[c.name] is not None)
     at_once = max(r.side_by_side for r in results.values() if r is not None)
     how = ("serially (no parallel jobs)" if at_once == 1 else
-           f"up to {at_once} at once (the quick sweep with --jobs {at_once}: contention for memory and caches "
-           "inflates the times; the full sweep times one case at a time)")
+           f"up to {at_once} at once (the sweep's --jobs {at_once}, each process on a core of its own when the "
+           "cores suffice; contention for memory and caches can inflate the times; `--jobs 1` times one case at "
+           "a time)")
     notes += [f"Timing: every case ran in its own fresh process after a warm-up step, {how}; "
               "time = the run's `wall_time_s` (set-up + time loop + finish, alike for every solver). The machine "
               "may be shared, so times are indicative.",

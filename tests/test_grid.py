@@ -163,3 +163,24 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
     assert "Measured against target" in readme and f"{el['structured']:.1f}" in readme
     assert "T1 at equal accuracy" in readme and "model form" in readme and "**FEM / PM CPU time at equal accuracy" in readme
     assert not list(tmp_path.glob(".*"))                # no temporary file left behind
+
+
+@pytest.mark.verification
+def test_the_benchmark_judges_the_generated_kernel_per_beta_and_the_timed_sweep():
+    # the default (generated) kernel's series at beta = 1 and 4 each meet their own target: 3.5e8 and 4.5e8;
+    # a sweep timed by --sweep is judged by its wall time, a failed one never meets the target
+    import pandas as pd
+
+    from studies.bench.report import targets_table
+    rows = [{"kernel": "generated", "material": "elastic", "beta": b, "threads": 1, "particles": 99856,
+             "bond_updates_per_s": r, "bond_updates_per_wall_s": r, "bytes_per_bond": float("nan"),
+             "speedup_2_threads": float("nan")} for b, r in ((1.0, 4.0e8), (4.0, 4.0e8))]   # as beside kernel_rate's
+    timed = {"exit_code": 0, "wall_min": 41.5, "cpu_min": 80.0, "jobs": 2, "code": "abc"}      # a --sweep row
+    t = targets_table(pd.DataFrame(rows), None, None, timed=timed)
+    rate = t[t["measure"].str.startswith("elastic kernel")]
+    got = dict(zip(rate["measure"].str.extract(r"beta = (\d)")[0], zip(rate["target"], rate["met"])))
+    assert got == {"1": (">= 3.5e+08", True), "4": (">= 4.5e+08", False)}
+    sweep = t[t["measure"].str.contains("timed end to end")]
+    assert sweep[["measured", "target", "met"]].values.tolist() == [[41.5, "<= 30", False]]
+    failed = targets_table(pd.DataFrame(rows), None, None, timed={**timed, "exit_code": 1})
+    assert not failed.loc[failed["measure"].str.contains("timed end to end"), "met"].item()

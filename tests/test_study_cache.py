@@ -203,3 +203,36 @@ def test_the_code_version_of_a_run_hashes_its_own_solver_sources_only(tmp_path, 
     assert fem_changed["pm"] == before["pm"] and fem_changed["fem"] != before["fem"]
     (tmp_path / "particle" / "m.py").write_text("x = 2\n")
     assert cases.code_version("pm") != before["pm"] and cases.code_version("fem") != fem_changed["fem"]
+
+
+class Refusing:
+    """An executor that records the scenes it is given, in order, and runs none (each case skipped)."""
+    label = "refusing"
+
+    def __init__(self):
+        self.raws = []
+
+    def map(self, tasks):
+        from studies.engine.cases import Skipped
+        self.raws += [t[2][0] for t in tasks]
+        for i, _ in enumerate(tasks):
+            yield i, Skipped("not run")
+
+
+@pytest.mark.verification
+def test_a_sweep_hands_its_longest_runs_out_first(tmp_path, monkeypatch):
+    # longest processing time first (sweep.work): a fine FEM, then a wide-stencil PM, then the coarse runs,
+    # whatever the studies' order, so that no long run starts last and leaves a core idle at the end
+    from studies.engine.sweep import run_sweep
+    monkeypatch.setenv("STUDIES_RUNS", str(tmp_path))
+    base = ("solver.t_end=1e-4",)
+    cases = {"coarse": Case("coarse", "steel_beam_elastic.toml", base, optional=True),
+             "beta4": Case("beta4", "steel_beam_elastic.toml", (*base, "solver.beta=4.0"), optional=True),
+             "fem": Case("fem", "steel_beam_elastic.toml", (*base, 'solver.method="fem"', "solver.fem_refine=2"),
+                         optional=True),
+             "dem": Case("dem", "steel_beam_elastic.toml", (*base, 'solver.method="dem"'), optional=True)}
+    rec = Refusing()
+    run_sweep([("a", [cases["coarse"], cases["beta4"]]), ("b", [cases["dem"], cases["fem"]])], rec,
+              lambda name, results: None, progress=False, log=lambda s: None)
+    methods = [(r["solver"].get("method", "pm"), r["solver"].get("beta", 1.0)) for r in rec.raws]
+    assert methods == [("fem", 1.0), ("pm", 4.0), ("pm", 1.0), ("dem", 1.0)]

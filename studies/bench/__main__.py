@@ -25,7 +25,7 @@ import pandas as pd
 from particle.core.output import atomic_write_text
 from . import fem as fem_bench
 from .clock import REPEATS, load_average, median, run_child
-from .kernels import KERNELS, LARGE, MATERIALS, STATEFUL_SERIES, bytes_moved, kernel_rate, stencil_rates, stream_triad
+from .kernels import DEFAULT_SERIES, KERNELS, LARGE, MATERIALS, bytes_moved, kernel_rate, stencil_rates, stream_triad
 from .large import million_steps, recorded_sweep
 from .paths import ROOT
 from .report import _figure, _readme, _write_table, stencil_report, targets_table
@@ -113,11 +113,10 @@ def main(argv: list[str] | None = None) -> int:
                                 / (np.where(df["threads"] > 1, bw2, bw) * 1e9))
     _write_table(df, out / "table")
     _figure(df, out / "throughput.png")
-    stateful = [r for material in STATEFUL_SERIES for n in sizes if n >= LARGE
-                for r in _series(n, 1.0, args.repeats or 7, material)]      # the generated kernels with state
-    if stateful:
-        stencil_report(pd.DataFrame(stateful), triad, out, f"python -m studies.bench {' '.join(cli)}".strip(),
-                       "stencil_state")
+    series = [r for material, beta in DEFAULT_SERIES for n in sizes if n >= LARGE
+              for r in _series(n, beta, args.repeats or 7, material)]      # the generated (default) kernels
+    if series:
+        stencil_report(pd.DataFrame(series), triad, out, f"python -m studies.bench {' '.join(cli)}".strip())
     t1 = None if args.no_t1 else t1_timing()
     if t1 is not None:
         print(f"  T1 800 particles with outputs: {t1['total_s']:.3f} s CPU, {t1['total_wall_s']:.3f} s wall "
@@ -144,8 +143,11 @@ def main(argv: list[str] | None = None) -> int:
                             ("equal_accuracy_ratio", ratio)):
             _write_table(frame, out / name)
     sweep = recorded_sweep(Path(args.reports))
-    generated = pd.DataFrame([r for r in stateful if r["kernel"] == "generated"]).assign(threads=1)
-    targets = targets_table(pd.concat([df, generated]) if stateful else df, t1, big, ratio, sweep, roof)
+    timed = (None if args.quick or not (out / "sweep.csv").is_file() else
+             pd.read_csv(out / "sweep.csv").iloc[-1].to_dict())          # a full sweep timed by --sweep
+    timed = None if timed is None or bool(timed["quick"]) else timed
+    generated = pd.DataFrame([r for r in series if r["kernel"] == "generated"]).assign(threads=1)
+    targets = targets_table(pd.concat([df, generated]) if series else df, t1, big, ratio, sweep, roof, timed)
     _write_table(targets, out / "targets")
     load_after = load_average()
     print(f"load average after the run: {' '.join(load_after)}", file=sys.stderr)
@@ -154,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                                                      "t1_800": t1, "large": big, "recorded_sweep": sweep},
                                                     indent=2) + "\n")
     _readme(df, targets, eq, refs, ratio, triad, t1, big, (load_before, load_after), out / "README.md",
-            f"python -m studies.bench {' '.join(cli)}".strip(), code, sweep, fem_lines)
+            f"python -m studies.bench {' '.join(cli)}".strip(), code, sweep, fem_lines, timed)
     print(f"wrote {out}", file=sys.stderr)
     return 0
 

@@ -69,7 +69,8 @@ def block(n_particles: int, material: str, beta: float | None = None) -> dict:
 
 KERNELS = ("structured", "bond_list")
 STENCIL_KERNELS = ("generated", "structured", "bond_list")     # the series of `stencil_rates`
-STATEFUL_SERIES = ("elastoplastic", "softening")     # laws with state whose generated kernel the full run times
+DEFAULT_SERIES = (("elastic", 1.0), ("elastic", 4.0), ("elastoplastic", 1.0), ("softening", 1.0))  # (material,
+# beta) of the per-stencil series the full run times: the generated kernels, the default, at the issue's targets
 
 
 def layout_bytes(model) -> dict[str, float]:
@@ -162,7 +163,8 @@ def kernel_rate(n_particles: int, material: str, repeats: int, kernel: str = "st
     over `repeats` of the CPU time (`_cpu`) and of the wall time, for the steps without records (stresses
     not stored) and for recorded steps; rates in CPU time (`bond_updates_per_s`; on 2 threads per
     CPU-second of both threads) and in wall time; the speed-up is the median of the paired wall-time
-    ratios (it needs a quiet machine). Bytes per bond from `layout_bytes`."""
+    ratios (it needs a quiet machine). A law with state starts every call from the virgin state (reset outside
+    the timing). Bytes per bond from `layout_bytes`."""
     start = clocks()
     model = build_model(parse_scene(block(n_particles, material)))
     model.use_kernel(kernel)
@@ -174,6 +176,8 @@ def kernel_rate(n_particles: int, material: str, repeats: int, kernel: str = "st
     def timed(threads: int, store: bool) -> tuple[float, float]:
         model.set_threads(threads)
         F.fill(0.0)
+        for g in model.groups:                  # every call from the virgin state, as in `stencil_rates`
+            g.st.fill(0.0)
         t, cpu = time.perf_counter(), _cpu(threads)
         model.internal_forces(U, F, store=store)
         return time.perf_counter() - t, _cpu(threads) - cpu

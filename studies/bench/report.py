@@ -13,6 +13,8 @@ from .t1 import equal_accuracy_speedup
 
 TARGETS = {      # issue 27's targets: (measure, target, comparison); target None: reported, no target
     "elastic_rate": ("elastic kernel, beta = 1, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 3.5e8, ">="),
+    "elastic_rate_beta4": ("elastic kernel, beta = 4, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 4.5e8,
+                           ">="),
     "plastic_rate": ("elasto-plastic kernel, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 1.2e8, ">="),
     "concrete_rate": ("softening concrete kernel, 1 thread, >= 1e5 particles [bond updates per CPU-second]", 8e7, ">="),
     "elastic_bytes": ("bytes per bond, elastic (model data) [B]", 16.0, "<="),
@@ -26,15 +28,22 @@ TARGETS = {      # issue 27's targets: (measure, target, comparison); target Non
                        None, ">="),
     "roofline_fem": ("FEM compiled step, T1 quad1: CPU time / roofline (bytes moved per step / triad) [x]", 2.0, "<="),
     "roofline_pm": ("PM step, T1 800 particles: CPU time / roofline (bytes moved per step / triad) [x]", 2.0, "<="),
+    "sweep_timed": ("full studies run all on 2 cores, timed end to end from an empty run cache (`--sweep`, "
+                    "sweep.csv) [min, wall time]", 30.0, "<="),
     "sweep": ("full studies run all on 2 cores [min]: the run times the studies' tables record / 2 (an estimate, "
               "not timed here; `--sweep` times it end to end)", 30.0, "<="),
 }
 
+RATE_TARGETS = (("elastic_rate", "elastic", 1.0), ("elastic_rate_beta4", "elastic", 4.0),   # TARGETS key, block
+                ("plastic_rate", "elastoplastic", 1.0), ("concrete_rate", "softening", 1.0))  # material, beta
+
 
 def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd.DataFrame | None = None,
-                  sweep: dict | None = None, roof: pd.DataFrame | None = None) -> pd.DataFrame:
+                  sweep: dict | None = None, roof: pd.DataFrame | None = None, timed: dict | None = None
+                  ) -> pd.DataFrame:
     """Measured against target, per kernel layout where the measure depends on it; `measured` in the
-    target's unit (CPU time for times and rates), `wall` the same figure in wall time (NaN where none)."""
+    target's unit (CPU time for times and rates; the timed sweep's wall time), `wall` the same figure in
+    wall time (NaN where none); `timed` the row of a full sweep timed by `--sweep` (sweep.csv)."""
     rows = []
     big_rows = df["particles"] >= LARGE
     large = df[big_rows] if big_rows.any() else df[df["particles"] == df["particles"].max()]   # tiny test runs
@@ -48,16 +57,16 @@ def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd
         ok = (value >= target) if op == ">=" else (value <= target)
         rows.append({"measure": measure, "kernel": kernel, "measured": value, "wall": wall, "target": f"{op} {target:g}",
                      "met": bool(ok) if np.isfinite(value) else False, "particles": note})
+    large = large.assign(beta=large["beta"].fillna(1.0) if "beta" in large else 1.0)   # kernel_rate: the default 1
     for kernel, g in large.groupby("kernel", sort=False):
         one = g[g["threads"] == 1]
         n = f"{int(g['particles'].max())}"
-        for key, mat in (("elastic_rate", "elastic"), ("plastic_rate", "elastoplastic"),
-                         ("concrete_rate", "softening")):
-            v = one.loc[one["material"] == mat, ["bond_updates_per_s", "bond_updates_per_wall_s"]]
+        for key, mat, beta in RATE_TARGETS:
+            v = one.loc[(one["material"] == mat) & (one["beta"] == beta), ["bond_updates_per_s", "bond_updates_per_wall_s"]]
             if len(v):
                 add(key, float(v["bond_updates_per_s"].min()), kernel, n, float(v["bond_updates_per_wall_s"].min()))
-        v = one.loc[one["material"] == "elastic", "bytes_per_bond"]
-        if len(v):
+        v = one.loc[one["material"] == "elastic", "bytes_per_bond"].dropna()
+        if len(v):      # the kernel_rate rows (the per-stencil series give bytes moved instead)
             add("elastic_bytes", float(v.max()), kernel, n)
         v = g.loc[(g["material"] == "elastic") & (g["threads"] == 2), "speedup_2_threads"]
         if len(v):
@@ -74,27 +83,31 @@ def targets_table(df: pd.DataFrame, t1: dict | None, big: dict | None, ratio: pd
         for solver, g in roof.groupby("solver", sort=False):
             r = g.loc[g["over_roofline"].idxmax()]
             add(f"roofline_{solver}", float(r["over_roofline"]), "-", f"{r['case']}, {r['size']}")
+    if timed is not None:
+        ok = "" if timed["exit_code"] == 0 else f", FAILED (exit code {timed['exit_code']})"
+        add("sweep_timed", timed["wall_min"] if timed["exit_code"] == 0 else np.nan, "-",
+            f"{timed['jobs']} jobs, {timed['cpu_min']:.1f} min CPU, code {timed.get('code', 'unknown')}{ok}",
+            timed["wall_min"])
     if sweep is not None and sweep["runs"]:
         add("sweep", sweep["two_jobs_min"], "-", f"{sweep['runs']} runs")
     return pd.DataFrame(rows)
 
 
-STENCIL_TARGETS = {("elastic", 1.0): 3.5e8, ("elastic", 4.0): 4.5e8,     # issue 27 items 2 and 3: 1 thread, CPU time
-                   ("elastoplastic", 1.0): 1.2e8, ("softening", 1.0): 8e7}   # [bond updates/s] (the issue's beta = 1)
+STENCIL_TARGETS = {(m, b): TARGETS[k][1] for k, m, b in RATE_TARGETS}     # the generated kernel's, per series
 
 
-def stencil_report(df: pd.DataFrame, triad: dict, out: Path, command: str, name: str = "stencil") -> pd.DataFrame:
+def stencil_report(df: pd.DataFrame, triad: dict, out: Path, command: str) -> pd.DataFrame:
     """The per-stencil kernel series (`kernels.stencil_rates` rows): each row's bandwidth share (bytes moved
     per bond x rate over the 1-thread STREAM triad per CPU-second) and, for the generated kernel, its
-    target; writes out/NAME.csv/.md and out/NAME_README.md (its finding first, numbers from the table; NAME
-    "stencil" for `--stencil`, "stencil_state" for the laws with state of the full run)."""
+    target; writes out/stencil.csv/.md and out/stencil_README.md (its finding first, numbers from the table;
+    `--stencil` and the full run's `kernels.DEFAULT_SERIES` alike)."""
     df = df.copy()
     bw = triad[1]["cpu_GBps"]
     df["bandwidth_fraction"] = df["bond_updates_per_s"] * df["bytes_moved_per_bond"] / (bw * 1e9)
     df["target"] = [STENCIL_TARGETS.get((m, b), np.nan) if k == "generated" else np.nan
                     for k, m, b in zip(df["kernel"], df["material"], df["beta"])]
     df["met"] = [("yes" if r >= t else "no") if t == t else "-" for r, t in zip(df["bond_updates_per_s"], df["target"])]
-    _write_table(df, out / name)
+    _write_table(df, out / "stencil")
     keys = ["material", "beta", "particles"]
     gen = df[df["kernel"] == "generated"].set_index(keys)
     ratio = {k: gen["bond_updates_per_s"] / df[df["kernel"] == k].set_index(keys)["bond_updates_per_s"]
@@ -120,7 +133,7 @@ def stencil_report(df: pd.DataFrame, triad: dict, out: Path, command: str, name:
                     f"{r['bonds']} | {r['bond_updates_per_s']:.3g} | {r['bond_updates_per_wall_s']:.3g} | "
                     f"{r['bytes_moved_per_bond']:.1f} | {r['bandwidth_fraction']:.2f} | "
                     f"{'' if r['target'] != r['target'] else format(r['target'], '.3g')} | {r['met']} |")
-    atomic_write_text(out / f"{name}_README.md", "\n".join(text) + "\n")
+    atomic_write_text(out / "stencil_README.md", "\n".join(text) + "\n")
     return df
 
 
@@ -176,7 +189,8 @@ def opening(targets: pd.DataFrame, state: str) -> str:
 
 def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dict, t1: dict | None,
             big: dict | None, load: tuple[list[str], list[str]], path: Path, command: str = "python -m studies.bench",
-            code: str = "unknown", sweep: dict | None = None, fem_lines: list[str] | None = None) -> None:
+            code: str = "unknown", sweep: dict | None = None, fem_lines: list[str] | None = None,
+            timed: dict | None = None) -> None:
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
     one, two = triad[1], triad[2]
     text = [
@@ -225,8 +239,14 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dic
                  f"step {big['time_step_s']:.2f} s CPU: {big['time_step_path']}), {big['steps']} steps in "
                  f"{big['run_s']:.2f} s CPU ({big['run_wall_s']:.2f} s wall), peak resident memory "
                  f"{big['peak_rss_mb']:.0f} MB."]
+    if timed is not None:
+        text += ["", f"The full sweep timed end to end by `python -m studies.bench --sweep` (sweep.csv, sweep_README.md, "
+                 f"a run of its own before this one): `{timed['command']}` from an empty run cache, "
+                 f"{timed['wall_min']:.1f} min wall and {timed['cpu_min']:.1f} min CPU, exit code {timed['exit_code']}, "
+                 f"code {timed.get('code', 'unknown')}, load averages {timed['load_before']} before and "
+                 f"{timed['load_after']} after."]
     if sweep is not None and sweep["runs"]:
-        text += ["", f"The full `python -m studies run all` sweep is not timed here (it takes hours; `python -m studies.bench "
+        text += ["", f"The full `python -m studies run all` sweep is not timed by this run (`python -m studies.bench "
                  "--sweep` times it end to end from an empty run cache, into sweep_README.md). The studies' own "
                  f"tables record {sweep['runs']} runs of {sweep['sum_s'] / 3600:.2f} h in all "
                  f"({len(sweep['tables'])} tables, each timed by its study's last run on the code of that day): "

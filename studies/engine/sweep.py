@@ -99,6 +99,25 @@ def _write_cache(entry: Path, case: Case, out: dict, isolated: bool, executor) -
         indent=2) + "\n")
 
 
+FEM_STEP_COST = 8.0      # an FEM node-step against a particle bond-step (the quad1 J2 step and the PM kernel, roughly)
+
+
+def work(scene: Scene) -> float:
+    """A run's cost proxy for the order of a batch (longest processing time first, the longest case no
+    lone tail): points x steps x per-point cost, with points = the bodies' lattice sites (FEM: x (refine
+    x order)^2 nodes, each FEM_STEP_COST), steps ~ t_end c / h for the stable step h / c, c = the fastest
+    sqrt(E / density) over the materials, h the site spacing (mass scaling divides c by its square root),
+    and a PM site's bonds ~ (Ar / D)^2 = radius_factor^2 beta (DEM: 1)."""
+    s = scene.solver
+    order = {"quad1": 1, "hex1": 1}.get(s.fem_element, 2) if s.method == "fem" else 1
+    fine = s.fem_refine * order if s.method == "fem" else 1
+    sites = sum(b.shape[0] * b.shape[1] for b in scene.bodies.values()) * fine ** 2
+    c = max(((m.E / m.density) ** 0.5 for m in scene.materials.values() if getattr(m, "E", 0) > 0), default=1.0)
+    per_site = (FEM_STEP_COST if s.method == "fem" else 1.0 if s.method == "dem"
+                else max(1.0, s.radius_factor ** 2 * s.beta))
+    return sites * per_site * s.t_end * c * fine / (scene.spacing * s.mass_scaling ** 0.5)
+
+
 def _frames_ok(frames_dir: Path, key: str) -> bool:
     marker = frames_dir / "case_key.txt"
     return (frames_dir / "frames.pvd").is_file() and marker.is_file() and marker.read_text().strip() == key
@@ -155,8 +174,7 @@ def run_sweep(studies: Sequence[tuple[str, Sequence[Case]]], executor, on_done: 
     for study in order:
         if pending[study] == 0:
             finish(study)
-    todo = sorted(waiting.values(),               # the FEM's runs (the longest of a sweep) first: no lone tail
-                  key=lambda w: w[0][2].raw.get("solver", {}).get("method", "pm") != "fem")
+    todo = sorted(waiting.values(), key=lambda w: -work(w[0][2]))      # longest first: no lone tail
     frames = [next((x[4] for x in w if x[4] is not None), None) for w in todo]    # one run writes the frames
     tasks = [(w[0][1].name, simulate_raw, (w[0][2].raw, str(fd) if fd else None, progress, isolated))
              for w, fd in zip(todo, frames)]
