@@ -277,11 +277,9 @@ def _error_plot(df: pd.DataFrame, path: Path) -> None:
             ax.set_xscale("log")
             ax.set_xticks(list(sub["h [mm]"]), [fmt(v) for v in sub["h [mm]"]])
             ax.minorticks_off()
-            ax.set(title=f"{var}: {q} error", ylabel="error [%]")
+            ax.set(title=f"{var}: {q} error", xlabel="particle spacing D [mm]", ylabel="error [%]")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-    for ax in axes[-1]:
-        ax.set_xlabel("particle spacing D [mm]")
     save(fig, path)
 
 

@@ -1,7 +1,7 @@
 """Committed figures cannot regress silently: every PNG under reports/ opens with a sane size, and every
 figure that carries its axes' labels (`report.save_figure` writes them into the PNG's metadata) has
-an x label on every axes and a y label on at least one; figures drawn before that metadata existed
-are listed and may only shrink in number."""
+an x label on every axes and a y label on at least one; every figure carries that metadata (the last
+drawn before it existed were redrawn by the full sweep of 2026-12-21)."""
 from __future__ import annotations
 
 import json
@@ -15,16 +15,6 @@ from studies.engine.report import save_figure
 from conftest import ROOT
 
 FIGURES = sorted((ROOT / "reports").rglob("*.png"))
-# drawn before the metadata; re-rendering them needs their runs (no run cache here) or validation.py (another's)
-WITHOUT_METADATA = {
-    "beta/fig15_16_beta_elastic.png", "beta/fig18_19_beta_plastic.png", "beta/fig_beta_corrected.png",
-    "beta/fig_beta_errors.png", "beta/fig_beta_untreated.png", "boundary/fig13_boundary.png",
-    "convergence/fig14_history.png", "convergence/fig_convergence.png", "fem_convergence/fig_fem_history.png",
-    "fig13_readings/fig_readings_a.png", "fig13_readings/fig_readings_b.png", "localisation/fig_bar_strain.png",
-    "rate_effects/fig_rate_effects.png",
-    "t2_contradictions/fig_t2_variants.png", "timestep/fig_timestep.png",
-    "weight_shape/fig_weight_shape.png",
-}
 
 
 def labels_of(path) -> list[dict] | None:
@@ -49,9 +39,7 @@ def test_a_committed_figure_opens_and_labels_its_axes(path):
         w, h = im.size
     assert 300 <= w <= 4000 and 200 <= h <= 4000, (w, h)
     name = str(path.relative_to(ROOT / "reports"))
-    if labels_of(path) is None:
-        assert name in WITHOUT_METADATA, f"{name}: drawn without report.save_figure's axis metadata"
-        return
+    assert labels_of(path) is not None, f"{name}: drawn without report.save_figure's axis metadata"
     check_labels(path, name)
     if "Picture" in Image.open(path).text:
         check_picture(path, name)
@@ -88,12 +76,6 @@ def test_a_picture_without_its_unit_is_caught(tmp_path):
     Image.new("RGB", (400, 300)).save(tmp_path / "p.png", pnginfo=info)
     with pytest.raises(AssertionError, match="colour bar"):
         check_picture(tmp_path / "p.png", "p.png")
-
-
-def test_the_list_of_figures_without_metadata_names_only_committed_figures():
-    names = {str(p.relative_to(ROOT / "reports")) for p in FIGURES}
-    assert WITHOUT_METADATA <= names
-    assert not {n for n in WITHOUT_METADATA if labels_of(ROOT / "reports" / n) is not None}, "re-rendered: drop it"
 
 
 def test_save_figure_writes_the_labels_and_an_unlabelled_axes_is_caught(tmp_path):

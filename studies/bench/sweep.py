@@ -39,7 +39,8 @@ def timed_sweep(jobs: int = 2, quick: bool = False, cmd: list[str] | None = None
     cmd = cmd or sweep_command(jobs, quick)
     tmp = Path(tempfile.mkdtemp(prefix="particle-vv-sweep-"))
     reports = Path(reports).resolve() if reports is not None else tmp / "reports"
-    try:
+    git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
+    try:                      # the code as the sweep starts (its own reports would make the tree dirty)
         env = {**os.environ, "STUDIES_RUNS": str(tmp / "runs"), "STUDIES_REPORTS": str(reports)}
         before = load_average()
         c0, t0 = children_cpu(), time.perf_counter()
@@ -49,7 +50,6 @@ def timed_sweep(jobs: int = 2, quick: bool = False, cmd: list[str] | None = None
         done = sum('"done"' in f.read_text() for f in reports.glob("*/headline.json"))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
     return {"command": " ".join(["python", *cmd[1:]]), "code": git.stdout.strip() or "unknown", "jobs": jobs,
             "quick": quick, "exit_code": code, "studies_done": done, "wall_min": wall / 60, "cpu_min": cpu / 60,
             "load_before": " ".join(before), "load_after": " ".join(after), "target_min": TARGET_MIN,
