@@ -20,6 +20,17 @@ T1 = SCENES / "steel_beam_elastic.toml"
 T1_BEAM, T1_PULSE = beam_of(load_scene(T1))
 
 
+FIRST = ("reports",)       # fixtures whose modules go out first: test_studies' quick sweep, the suite's longest
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The modules whose tests use a fixture of FIRST first (pytest-xdist hands modules out in this order),
+    so that the longest module starts at once beside the rest instead of last, alone."""
+    module = lambda item: item.nodeid.split("::")[0]
+    first = {module(item) for item in items if set(FIRST) & set(getattr(item, "fixturenames", ()))}
+    items.sort(key=lambda item: module(item) not in first)
+
+
 def peak_and_period(t: np.ndarray, down: np.ndarray) -> tuple[float, float, float]:
     """First peak, its time, and the free-vibration period (after the 5 ms pulse)."""
     pk, tp = first_peak(t, down)
