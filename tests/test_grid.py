@@ -163,6 +163,11 @@ def test_benchmark_writes_every_figure_beside_its_target(tmp_path, monkeypatch):
     assert "Measured against target" in readme and f"{el['structured']:.1f}" in readme
     assert "T1 at equal accuracy" in readme and "model form" in readme and "**FEM / PM CPU time at equal accuracy" in readme
     assert not list(tmp_path.glob(".*"))                # no temporary file left behind
+    written = (tmp_path / "targets.csv").read_text()
+    (tmp_path / "README.md").unlink()
+    (tmp_path / "targets.csv").unlink()
+    assert bench.main(["--report-only", "--out", str(tmp_path)]) == 0          # rebuilt from the saved tables
+    assert (tmp_path / "README.md").read_text() == readme and (tmp_path / "targets.csv").read_text() == written
 
 
 @pytest.mark.verification
@@ -182,5 +187,10 @@ def test_the_benchmark_judges_the_generated_kernel_per_beta_and_the_timed_sweep(
     assert got == {"1": (">= 3.5e+08", True), "4": (">= 4.5e+08", False)}
     sweep = t[t["measure"].str.contains("timed end to end")]
     assert sweep[["measured", "target", "met"]].values.tolist() == [[41.5, "<= 30", False]]
+    recorded = {"runs": 2, "two_jobs_min": 20.0}             # the estimate from recorded run times: not judged then
+    est = targets_table(pd.DataFrame(rows), None, None, sweep=recorded, timed=timed)
+    assert est.loc[est["measure"].str.contains("an estimate"), ["target", "met"]].values.tolist() == [["none", "no target"]]
+    alone = targets_table(pd.DataFrame(rows), None, None, sweep=recorded)
+    assert alone.loc[alone["measure"].str.contains("an estimate"), "met"].tolist() == [True]
     failed = targets_table(pd.DataFrame(rows), None, None, timed={**timed, "exit_code": 1})
     assert not failed.loc[failed["measure"].str.contains("timed end to end"), "met"].item()

@@ -28,7 +28,7 @@ from .clock import REPEATS, load_average, median, run_child
 from .kernels import DEFAULT_SERIES, KERNELS, LARGE, MATERIALS, bytes_moved, kernel_rate, stencil_rates, stream_triad
 from .large import million_steps, recorded_sweep
 from .paths import ROOT
-from .report import _figure, _readme, _write_table, stencil_report, targets_table
+from .report import _figure, _write_table, stencil_report, write_report
 from .sweep import sweep_report, timed_sweep
 from .t1 import t1_equal_accuracy, t1_run, t1_timing
 
@@ -63,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
                     "removed)")
     ap.add_argument("--materials", default="elastic", help="comma-separated block materials of --stencil (elastic, "
                     "elastoplastic, softening: kernels.MATERIALS)")
+    ap.add_argument("--report-only", action="store_true", help="rebuild targets.csv/.md and README.md from what the "
+                    "last run saved in OUT (its tables, runs.json) and OUT/sweep.csv, measuring nothing")
     ap.add_argument("--million", type=int, default=0, help=argparse.SUPPRESS)   # the fresh-process large run
     ap.add_argument("--t1-run", default=None, help=argparse.SUPPRESS)          # one fresh-process T1 run (JSON args)
     args = ap.parse_args(argv)
@@ -76,6 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     cli = list(argv if argv is not None else sys.argv[1:])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.report_only:
+        write_report(out)
+        print(f"wrote {out / 'targets.csv'} and {out / 'README.md'}", file=sys.stderr)
+        return 0
     if args.stencil:
         return _stencil(args, out, cli)
     if args.sweep:
@@ -143,20 +149,14 @@ def main(argv: list[str] | None = None) -> int:
                             ("equal_accuracy_ratio", ratio)):
             _write_table(frame, out / name)
     sweep = recorded_sweep(Path(args.reports))
-    timed = (None if args.quick or not (out / "sweep.csv").is_file() else
-             pd.read_csv(out / "sweep.csv").iloc[-1].to_dict())          # a full sweep timed by --sweep
-    timed = None if timed is None or bool(timed["quick"]) else timed
-    generated = pd.DataFrame([r for r in series if r["kernel"] == "generated"]).assign(threads=1)
-    targets = targets_table(pd.concat([df, generated]) if series else df, t1, big, ratio, sweep, roof, timed)
-    _write_table(targets, out / "targets")
     load_after = load_average()
     print(f"load average after the run: {' '.join(load_after)}", file=sys.stderr)
+    parts = {"stencil": bool(series), "fem": not args.no_fem, "accuracy": not args.no_accuracy}
     atomic_write_text(out / "runs.json", json.dumps({"code": code, "argv": cli, "load_average_before": load_before,
                                                      "load_average_after": load_after, "triad_GBps": triad,
-                                                     "t1_800": t1, "large": big, "recorded_sweep": sweep},
-                                                    indent=2) + "\n")
-    _readme(df, targets, eq, refs, ratio, triad, t1, big, (load_before, load_after), out / "README.md",
-            f"python -m studies.bench {' '.join(cli)}".strip(), code, sweep, fem_lines, timed)
+                                                     "t1_800": t1, "large": big, "recorded_sweep": sweep,
+                                                     "parts": parts}, indent=2) + "\n")
+    write_report(out)
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
