@@ -28,7 +28,7 @@ from .clock import REPEATS, load_average, median, run_child
 from .kernels import DEFAULT_SERIES, KERNELS, LARGE, MATERIALS, bytes_moved, kernel_rate, stencil_rates, stream_triad
 from .large import million_steps, recorded_sweep
 from .paths import ROOT
-from .report import _figure, _write_table, stencil_report, write_report
+from .report import _figure, _readme, _write_table, stencil_report, targets_table
 from .sweep import sweep_report, timed_sweep
 from .t1 import t1_equal_accuracy, t1_run, t1_timing
 
@@ -182,6 +182,34 @@ def _series(n: int, beta: float, repeats: int, material: str) -> list[dict]:
         f"{r['kernel']} {r['bond_updates_per_s']:.3g}" for r in part) + " bond updates per CPU-second "
         f"(load {part[0]['load_before']})", file=sys.stderr)
     return part
+
+
+def write_report(out: Path) -> pd.DataFrame:
+    """targets.csv/.md and README.md from what a run saved in `out` (table, stencil, fem_step, roofline,
+    equal_accuracy* tables and runs.json, whose `parts` says which of them the run wrote) and a full sweep
+    timed by `--sweep` (sweep.csv, unless the run was --quick): the one path from the measurements to the
+    report, for the run itself and for `--report-only`. Returns the targets table."""
+    runs = json.loads((out / "runs.json").read_text())
+    parts = runs.get("parts", {})
+    quick = "--quick" in runs["argv"]
+    read = lambda name, part=None: (pd.read_csv(out / f"{name}.csv") if parts.get(part, True) and
+                                    (out / f"{name}.csv").is_file() else None)
+    triad = {int(k): v for k, v in runs["triad_GBps"].items()}
+    df = read("table")
+    series = read("stencil", "stencil")
+    eq, refs, ratio = (read(n, "accuracy") for n in ("equal_accuracy", "equal_accuracy_reference",
+                                                      "equal_accuracy_ratio"))
+    fem, roof = read("fem_step", "fem"), read("roofline", "fem")
+    timed = None if quick else read("sweep")
+    timed = None if timed is None or bool(timed.iloc[-1]["quick"]) else timed.iloc[-1].to_dict()
+    rates = df if series is None else pd.concat([df, series[series["kernel"] == "generated"].assign(threads=1)])
+    targets = targets_table(rates, runs["t1_800"], runs["large"], ratio, runs["recorded_sweep"], roof, timed)
+    _write_table(targets, out / "targets")
+    _readme(df, targets, eq, refs, ratio, triad, runs["t1_800"], runs["large"],
+            (runs["load_average_before"], runs["load_average_after"]), out / "README.md",
+            f"python -m studies.bench {' '.join(runs['argv'])}".strip(), runs["code"], runs["recorded_sweep"],
+            fem_bench.readme_lines(fem, roof, triad[1]["cpu_GBps"]) if fem is not None else None, timed)
+    return targets
 
 
 if __name__ == "__main__":

@@ -1,7 +1,6 @@
 """The benchmark's targets table, its tables (CSV + Markdown), figure and README."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +8,6 @@ import pandas as pd
 
 from particle.core.output import atomic_write_text
 from .clock import machine_state
-from .fem import readme_lines
 from .kernels import LARGE
 from .t1 import equal_accuracy_speedup
 
@@ -300,30 +298,3 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dic
              "`--no-fem`; the FEM step and rooflines alone: `python -m studies.bench.fem`)."]
     atomic_write_text(path, "\n".join(text) + "\n")
 
-
-def write_report(out: Path) -> pd.DataFrame:
-    """targets.csv/.md and README.md from what a run saved in `out` (table, stencil, fem_step, roofline,
-    equal_accuracy* tables and runs.json, whose `parts` says which of them the run wrote) and a full sweep
-    timed by `--sweep` (sweep.csv, unless the run was --quick): the one path from the measurements to the
-    report, for the run itself and for `--report-only`. Returns the targets table."""
-    runs = json.loads((out / "runs.json").read_text())
-    parts = runs.get("parts", {})
-    quick = "--quick" in runs["argv"]
-    read = lambda name, part=None: (pd.read_csv(out / f"{name}.csv") if parts.get(part, True) and
-                                    (out / f"{name}.csv").is_file() else None)
-    triad = {int(k): v for k, v in runs["triad_GBps"].items()}
-    df = read("table")
-    series = read("stencil", "stencil")
-    eq, refs, ratio = (read(n, "accuracy") for n in ("equal_accuracy", "equal_accuracy_reference",
-                                                      "equal_accuracy_ratio"))
-    fem, roof = read("fem_step", "fem"), read("roofline", "fem")
-    timed = None if quick else read("sweep")
-    timed = None if timed is None or bool(timed.iloc[-1]["quick"]) else timed.iloc[-1].to_dict()
-    rates = df if series is None else pd.concat([df, series[series["kernel"] == "generated"].assign(threads=1)])
-    targets = targets_table(rates, runs["t1_800"], runs["large"], ratio, runs["recorded_sweep"], roof, timed)
-    _write_table(targets, out / "targets")
-    _readme(df, targets, eq, refs, ratio, triad, runs["t1_800"], runs["large"],
-            (runs["load_average_before"], runs["load_average_after"]), out / "README.md",
-            f"python -m studies.bench {' '.join(runs['argv'])}".strip(), runs["code"], runs["recorded_sweep"],
-            readme_lines(fem, roof, triad[1]["cpu_GBps"]) if fem is not None else None, timed)
-    return targets
