@@ -2,7 +2,8 @@
 
 Particle method (several N and beta), DEM and the FEM reference (several elements and meshes), all
 timed in the same sweep, each case in a fresh process after a warm-up (compiled kernels loaded), as
-many at once as the sweep's --jobs (one a core), so that time (set-up + time loop) and peak memory (max RSS of that process) are comparable.
+many at once as the sweep's --jobs (one a core), so that time (set-up + time loop) and peak memory
+(max RSS of that process) are comparable.
 Elastic T1: reference = Timoshenko series, error = max(|peak error|, |period error|).
 Elasto-plastic T1 (T2 scene): reference = the finest FEM, error = max(|peak error|, |residual error| / reference peak).
 The particle method runs as printed (shear term G/2 on the beta = 1 lattice) and corrected (`solver.shear_factor = 2`).

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from . import fem as fem_bench
 from .clock import REPEATS, load_average, median, run_child
 from .kernels import DEFAULT_SERIES, KERNELS, LARGE, MATERIALS, bytes_moved, kernel_rate, stencil_rates, stream_triad
 from .large import million_steps, recorded_sweep
-from .paths import ROOT
+from .paths import ROOT, code_version
 from .report import _figure, _readme, _write_table, stencil_report, targets_table
 from .sweep import sweep_report, timed_sweep
 from .t1 import t1_equal_accuracy, t1_run, t1_timing
@@ -91,8 +90,7 @@ def main(argv: list[str] | None = None) -> int:
               f"wrote {out}", file=sys.stderr)
         return 0 if row["exit_code"] == 0 else 1
     load_before = load_average()
-    git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
-    code = git.stdout.strip() or "unknown"
+    code = code_version()
     print(f"load average before the run: {' '.join(load_before)}", file=sys.stderr)
     triad = stream_triad(args.triad_size)
     bw, bw2 = triad[1]["cpu_GBps"], triad[2]["cpu_GBps"]

@@ -297,4 +297,3 @@ def _readme(df: pd.DataFrame, targets: pd.DataFrame, eq, refs, ratio, triad: dic
              "Regenerate: `python -m studies.bench` (`--quick`, `--sizes`, `--big`, `--no-accuracy`, `--no-t1`, "
              "`--no-fem`; the FEM step and rooflines alone: `python -m studies.bench.fem`)."]
     atomic_write_text(path, "\n".join(text) + "\n")
-

@@ -22,7 +22,7 @@ import pandas as pd
 
 from particle.core.output import atomic_write_text
 from .clock import children_cpu, load_average, machine_state
-from .paths import ROOT
+from .paths import ROOT, code_version
 
 TARGET_MIN = 30.0            # issue 27 item 7: the full sweep on 2 cores from an empty run cache
 
@@ -39,8 +39,8 @@ def timed_sweep(jobs: int = 2, quick: bool = False, cmd: list[str] | None = None
     cmd = cmd or sweep_command(jobs, quick)
     tmp = Path(tempfile.mkdtemp(prefix="particle-vv-sweep-"))
     reports = Path(reports).resolve() if reports is not None else tmp / "reports"
-    git = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=ROOT)
-    try:                      # the code as the sweep starts (its own reports would make the tree dirty)
+    version = code_version()       # the code as the sweep starts (its own reports would make the tree dirty)
+    try:
         env = {**os.environ, "STUDIES_RUNS": str(tmp / "runs"), "STUDIES_REPORTS": str(reports)}
         before = load_average()
         c0, t0 = children_cpu(), time.perf_counter()
@@ -50,7 +50,7 @@ def timed_sweep(jobs: int = 2, quick: bool = False, cmd: list[str] | None = None
         done = sum('"done"' in f.read_text() for f in reports.glob("*/headline.json"))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return {"command": " ".join(["python", *cmd[1:]]), "code": git.stdout.strip() or "unknown", "jobs": jobs,
+    return {"command": " ".join(["python", *cmd[1:]]), "code": version, "jobs": jobs,
             "quick": quick, "exit_code": code, "studies_done": done, "wall_min": wall / 60, "cpu_min": cpu / 60,
             "load_before": " ".join(before), "load_after": " ".join(after), "target_min": TARGET_MIN,
             "met": "not judged (quick)" if quick else ("yes" if code == 0 and wall / 60 <= TARGET_MIN else "no")}

@@ -15,6 +15,7 @@ from typing import Any, Callable, Sequence
 
 from particle.core.output import atomic_write_text, read_history, write_history, write_summary
 from particle.core.scene import Scene, parse_scene
+from reference_fem.mesh import ELEMENTS
 from .cases import Case, CaseResult, Results, Skipped, cache_key, code_version, runs_root
 from .executors import simulate_raw
 from .warmup import warn
@@ -109,10 +110,9 @@ def work(scene: Scene) -> float:
     sqrt(E / density) over the materials, h the site spacing (mass scaling divides c by its square root),
     and a PM site's bonds ~ (Ar / D)^2 = radius_factor^2 beta (DEM: 1)."""
     s = scene.solver
-    order = {"quad1": 1, "hex1": 1}.get(s.fem_element, 2) if s.method == "fem" else 1
-    fine = s.fem_refine * order if s.method == "fem" else 1
+    fine = s.fem_refine * ELEMENTS[s.fem_element][1] if s.method == "fem" else 1     # nodes a site, per axis
     sites = sum(b.shape[0] * b.shape[1] for b in scene.bodies.values()) * fine ** 2
-    c = max(((m.E / m.density) ** 0.5 for m in scene.materials.values() if getattr(m, "E", 0) > 0), default=1.0)
+    c = max((m.E / m.density) ** 0.5 for m in scene.materials.values())
     per_site = (FEM_STEP_COST if s.method == "fem" else 1.0 if s.method == "dem"
                 else max(1.0, s.radius_factor ** 2 * s.beta))
     return sites * per_site * s.t_end * c * fine / (scene.spacing * s.mass_scaling ** 0.5)
